@@ -14,7 +14,7 @@ execute_process(
   OUTPUT_VARIABLE CMEEL_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
 find_package(Eigen3 3.4 CONFIG REQUIRED HINTS "${CMEEL_PREFIX}")
 
-add_library(pneuform_core STATIC cpp/membrane.cpp)
+add_library(pneuform_core STATIC cpp/membrane.cpp cpp/loads.cpp cpp/model.cpp cpp/solver.cpp)
 target_include_directories(pneuform_core PUBLIC cpp)
 target_link_libraries(pneuform_core PUBLIC Eigen3::Eigen)
 set_target_properties(pneuform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

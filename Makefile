@@ -23,7 +23,7 @@ demo: $(STAMP)
 	$(VENV)/bin/pneuform run $(DEMO_SCENE) -o out/demo
 
 test: $(STAMP)
-	cd tests && ../$(PY) -m pytest -q -p no:cacheprovider .. 
+	$(PY) -m pytest -q -p no:cacheprovider tests
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py

@@ -1,0 +1,180 @@
+"""Benchmark of the membrane FEM on Hencky's clamped disc (about 1k, 10k and 50k triangles).
+
+Times model set-up (pattern + symbolic analysis), assembly, factorisation, Newton iterations and
+total for a solve from the flat, stress-free disc, and a re-solve near the solution (+10 %
+pressure from the converged state). When KratosMultiphysics and its
+StructuralMechanicsApplication are importable, Kratos' MembraneElement3D3N (with
+SurfaceLoadCondition3D3N pressure and a Newton-Raphson strategy) runs on the same meshes in the
+same run and the ratios are printed.
+
+Usage: python benchmarks/bench_membrane.py [--sizes 13 41 91] [--kratos-limit 300]
+(sizes are numbers of rings; 6 r^2 triangles).
+"""
+
+import argparse
+import time
+
+import numpy as np
+from scipy.spatial import Delaunay
+
+from compas_pneuform.fem.membrane import MembraneModel
+
+E, NU, H, A, LOAD = 1e6, 0.3, 1e-3, 1.0, 1e-3  # p a / (E h) = 1e-3
+K_HENCKY = 0.6534
+
+
+def disc(a, rings):
+    pts = [[0.0, 0.0]]
+    for i in range(1, rings + 1):
+        m = 6 * i
+        t = 2 * np.pi * np.arange(m) / m + (np.pi / m if i % 2 else 0.0)
+        pts += list(np.c_[a * i / rings * np.cos(t), a * i / rings * np.sin(t)])
+    pts = np.array(pts)
+    tri = Delaunay(pts).simplices.copy()
+    p = pts[tri]
+    cross = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])
+    tri[cross < 0] = tri[cross < 0][:, [0, 2, 1]]
+    rim = np.where(np.hypot(pts[:, 0], pts[:, 1]) > a * (1 - 1e-9))[0]
+    return np.c_[pts, np.zeros(len(pts))], tri, rim
+
+
+def run_ours(V, T, rim, p):
+    t0 = time.perf_counter()
+    model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=NU)
+    setup = time.perf_counter() - t0
+    res = model.solve(thickness=H, pressure=p)
+    near = model.solve(thickness=H, pressure=1.1 * p, x0=res.vertices)
+    i = res.info
+    return dict(
+        setup=setup,
+        assembly=i["time_assembly"],
+        factorization=i["time_factorization"],
+        factorizations=i["factorizations"],
+        iterations=res.iterations,
+        solve=res.time_s,
+        total=setup + res.time_s,
+        near_iterations=near.iterations,
+        near_time=near.time_s,
+        w0=res.vertices[0, 2],
+        converged=res.converged and near.converged,
+    )
+
+
+def run_kratos(V, T, rim, p, maxiter=100):
+    """Kratos MembraneElement3D3N; starts from a paraboloid at half the Hencky deflection
+    (a flat start has a singular tangent). Returns time, iterations, centre deflection."""
+    import KratosMultiphysics as KM
+    import KratosMultiphysics.StructuralMechanicsApplication as SMA
+    from KratosMultiphysics.python_linear_solver_factory import ConstructSolver
+
+    try:
+        import KratosMultiphysics.LinearSolversApplication  # noqa: F401  (registers Eigen "sparse_lu")
+
+        solver_type = "sparse_lu"
+    except ImportError:
+        solver_type = "skyline_lu_factorization"
+    KM.Logger.GetDefaultOutput().SetSeverity(KM.Logger.Severity.WARNING)
+
+    t0 = time.perf_counter()
+    model = KM.Model()
+    mp = model.CreateModelPart("disc")
+    mp.ProcessInfo[KM.DOMAIN_SIZE] = 3
+    for var in (KM.DISPLACEMENT, KM.REACTION, KM.POSITIVE_FACE_PRESSURE, KM.VOLUME_ACCELERATION):
+        mp.AddNodalSolutionStepVariable(var)
+    for i, (x, y, z) in enumerate(V):
+        mp.CreateNewNode(i + 1, x, y, z)
+    for c in "XYZ":
+        KM.VariableUtils().AddDof(getattr(KM, "DISPLACEMENT_" + c), getattr(KM, "REACTION_" + c), mp)
+    prop = mp.GetProperties()[1]
+    prop.SetValue(KM.YOUNG_MODULUS, E)
+    prop.SetValue(KM.POISSON_RATIO, NU)
+    prop.SetValue(KM.THICKNESS, H)
+    prop.SetValue(KM.DENSITY, 1.0)
+    prop.SetValue(KM.CONSTITUTIVE_LAW, SMA.LinearElasticPlaneStress2DLaw())
+    for e, tri in enumerate(T):
+        ids = [int(v) + 1 for v in tri]
+        mp.CreateNewElement("MembraneElement3D3N", e + 1, ids, prop)
+        mp.CreateNewCondition("SurfaceLoadCondition3D3N", e + 1, ids, prop)
+    w_guess = 0.5 * K_HENCKY * A * LOAD ** (1 / 3)
+    for node in mp.Nodes:
+        node.SetSolutionStepValue(KM.POSITIVE_FACE_PRESSURE, -p)  # Kratos: positive acts against the normal
+        r2 = node.X0**2 + node.Y0**2
+        node.SetSolutionStepValue(KM.DISPLACEMENT_Z, w_guess * (1 - r2))
+    for i in rim:
+        n = mp.GetNode(int(i) + 1)
+        n.SetSolutionStepValue(KM.DISPLACEMENT_Z, 0.0)
+        for c in "XYZ":
+            n.Fix(getattr(KM, "DISPLACEMENT_" + c))
+    KM.VariableUtils().UpdateCurrentPosition(mp.Nodes)
+    solver = ConstructSolver(KM.Parameters('{"solver_type": "%s"}' % solver_type))
+    scheme = KM.ResidualBasedIncrementalUpdateStaticScheme()
+    crit = KM.ResidualCriteria(1e-10, 1e-14)
+    crit.SetEchoLevel(0)
+    bs = KM.ResidualBasedBlockBuilderAndSolver(solver)
+    strategy = KM.ResidualBasedNewtonRaphsonStrategy(mp, scheme, crit, bs, maxiter, True, False, True)
+    strategy.SetEchoLevel(0)
+    strategy.Initialize()
+    mp.CloneTimeStep(1.0)
+    mp.ProcessInfo[KM.STEP] = 1
+    strategy.Solve()
+    elapsed = time.perf_counter() - t0
+    its = mp.ProcessInfo[KM.NL_ITERATION_NUMBER]
+    w0 = mp.GetNode(1).Z  # node 1 is the centre
+    return dict(time=elapsed, iterations=its, w0=w0, converged=its < maxiter)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[13, 41, 91], help="rings of the disc meshes")
+    ap.add_argument("--kratos-limit", type=float, default=300.0, help="skip Kratos on larger meshes once a run took longer (s)")
+    ap.add_argument("--no-kratos", action="store_true")
+    args = ap.parse_args()
+    try:
+        if args.no_kratos:
+            raise ImportError
+        import KratosMultiphysics  # noqa: F401
+        import KratosMultiphysics.StructuralMechanicsApplication  # noqa: F401
+
+        have_kratos = True
+    except ImportError:
+        have_kratos = False
+    p = LOAD * E * H / A
+    w_exact = K_HENCKY * A * LOAD ** (1 / 3)
+    head = (
+        f"{'triangles':>9} {'setup':>7} {'assembly':>8} {'factor':>7} {'#fact':>5} {'Newton':>6} {'total':>7} "
+        f"{'near it':>7} {'near s':>7} {'w0 err':>7}"
+    )
+    if have_kratos:
+        head += f" | {'Kratos s':>8} {'Kr it':>5} {'Kr w0 err':>9} {'ratio':>7}"
+    print(f"Hencky disc, p a/(E h) = {LOAD:g}, nu = {NU}, times in s (w0 err vs K = {K_HENCKY})", flush=True)
+    print(head, flush=True)
+    kratos_time = 0.0
+    for rings in args.sizes:
+        V, T, rim = disc(A, rings)
+        o = run_ours(V, T, rim, p)
+        line = (
+            f"{len(T):>9} {o['setup']:>7.3f} {o['assembly']:>8.3f} {o['factorization']:>7.3f} {o['factorizations']:>5} "
+            f"{o['iterations']:>6} {o['total']:>7.3f} {o['near_iterations']:>7} {o['near_time']:>7.3f} "
+            f"{o['w0'] / w_exact - 1:>+7.2%}"
+        )
+        if have_kratos:
+            if kratos_time > args.kratos_limit:
+                line += " | (skipped: previous Kratos run over --kratos-limit)"
+            else:
+                try:
+                    kr = run_kratos(V, T, rim, p)
+                    kratos_time = kr["time"]
+                    flag = "" if kr["converged"] else " (not converged)"
+                    line += (
+                        f" | {kr['time']:>8.2f} {kr['iterations']:>5} {kr['w0'] / w_exact - 1:>+9.2%} "
+                        f"{kr['time'] / o['total']:>6.0f}x{flag}"
+                    )
+                except Exception as exc:  # report, do not hide
+                    line += f" | Kratos failed: {type(exc).__name__}: {exc}"
+        print(line, flush=True)
+    if not have_kratos:
+        print("(KratosMultiphysics + KratosStructuralMechanicsApplication not importable: no comparison)")
+
+
+if __name__ == "__main__":
+    main()

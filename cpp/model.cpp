@@ -1,0 +1,268 @@
+#include "model.hpp"
+
+#include <algorithm>
+#include <map>
+#include <stdexcept>
+
+#include "loads.hpp"
+
+namespace pneuform {
+
+Model::Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vector<char>& fixed_dof, double E,
+             double nu)
+    : nv_(int(rest.rows())), nf_(int(triangles.rows())), E_(E), nu_(nu), c_(E / (1.0 - nu * nu)), tri_(triangles) {
+  if (int(fixed_dof.size()) != 3 * nv_) throw std::invalid_argument("fixed_dof must have 3 entries per vertex");
+  fid_.assign(3 * nv_, -1);
+  nfree_ = 0;
+  for (int i = 0; i < 3 * nv_; ++i)
+    if (!fixed_dof[i]) fid_[i] = nfree_++;
+  set_rest(rest);
+  // rim: vertices of edges used by one triangle only
+  std::map<std::pair<int, int>, int> count;
+  for (int e = 0; e < nf_; ++e)
+    for (int a = 0; a < 3; ++a) {
+      int i = tri_(e, a), j = tri_(e, (a + 1) % 3);
+      ++count[{std::min(i, j), std::max(i, j)}];
+    }
+  rim_fixed_ = true;
+  for (auto& kv : count)
+    if (kv.second == 1)
+      for (int v : {kv.first.first, kv.first.second})
+        for (int k = 0; k < 3; ++k)
+          if (fid_[3 * v + k] >= 0) rim_fixed_ = false;
+  // free-dof sparsity pattern (full), positions of the element entries
+  std::vector<Eigen::Triplet<double>> trip;
+  trip.reserve(size_t(nf_) * 81);
+  for (int e = 0; e < nf_; ++e)
+    for (int r = 0; r < 9; ++r)
+      for (int c = 0; c < 9; ++c) {
+        int i = fid_[3 * tri_(e, r / 3) + r % 3], j = fid_[3 * tri_(e, c / 3) + c % 3];
+        if (i >= 0 && j >= 0) trip.emplace_back(i, j, 1.0);
+      }
+  K_.resize(nfree_, nfree_);
+  K_.setFromTriplets(trip.begin(), trip.end());
+  K_.makeCompressed();
+  pos_.assign(size_t(nf_) * 81, -1);
+  const int* outer = K_.outerIndexPtr();
+  const int* inner = K_.innerIndexPtr();
+  for (int e = 0; e < nf_; ++e)
+    for (int r = 0; r < 9; ++r)
+      for (int c = 0; c < 9; ++c) {
+        int i = fid_[3 * tri_(e, r / 3) + r % 3], j = fid_[3 * tri_(e, c / 3) + c % 3];
+        if (i < 0 || j < 0) continue;
+        const int* p = std::lower_bound(inner + outer[j], inner + outer[j + 1], i);
+        pos_[size_t(e) * 81 + r * 9 + c] = int(p - inner);
+      }
+  kvals_.assign(K_.nonZeros(), 0.0);
+  rvals_.assign(K_.nonZeros(), 0.0);
+}
+
+void Model::set_rest(const RowMatX3d& rest) {
+  if (rest.rows() != nv_) throw std::invalid_argument("rest vertices: wrong number of rows");
+  xrest_ = rest;
+  metric_.resize(nf_);
+  for (int e = 0; e < nf_; ++e) {
+    double X[3][3];
+    for (int a = 0; a < 3; ++a)
+      for (int k = 0; k < 3; ++k) X[a][k] = rest(tri_(e, a), k);
+    metric_[e] = rest_metric<double>(X);
+    if (!(metric_[e].A0 > 0.0) || !std::isfinite(metric_[e].a11))
+      throw std::invalid_argument("rest triangle " + std::to_string(e) + " is degenerate (zero area)");
+  }
+  size_ = (rest.colwise().maxCoeff() - rest.colwise().minCoeff()).norm();
+  have_state_ = state_factored_ = false;
+}
+
+void Model::gather(int e, const double* X, double x[3][3]) const {
+  for (int a = 0; a < 3; ++a)
+    for (int k = 0; k < 3; ++k) x[a][k] = X[3 * tri_(e, a) + k];
+}
+
+double Model::element(int e, const double* X, const Loads& L, double lam, double rint[9], double rext[9],
+                      Mat9* H) const {
+  double x[3][3];
+  gather(e, X, x);
+  const double t = L.thickness[e];
+  double Pi = svk_force(metric_[e], x, t, c_, nu_, rint);
+  if (H) *H = svk_hessian(metric_[e], x, t, c_, nu_, 0.0);
+  std::fill(rext, rext + 9, 0.0);
+  const double p = lam * L.pressure;
+  if (p != 0.0) {
+    double g[9];
+    Mat9 D;
+    if (!L.follower) {
+      Pi -= p * volume_terms(x, g, H ? &D : nullptr);
+    } else {
+      follower_terms(x, g, H ? &D : nullptr);
+    }
+    for (int k = 0; k < 9; ++k) rext[k] -= p * g[k];
+    if (H) *H -= p * D;
+  }
+  const double q = lam * L.area_load;
+  if (q != 0.0) {
+    double dA[9];
+    double A = area_terms(x, dA);
+    for (int a = 0; a < 3; ++a) {
+      rext[3 * a + 2] += q * A / 3.0;
+      if (H)
+        for (int j = 0; j < 9; ++j) (*H)(3 * a + 2, j) += q * dA[j] / 3.0;
+    }
+  }
+  const double w = lam * L.membrane_density * L.gravity * t * metric_[e].A0 / 3.0;
+  if (w != 0.0)
+    for (int a = 0; a < 3; ++a) {
+      rext[3 * a + 2] += w;
+      Pi += w * x[a][2];
+    }
+  return Pi;
+}
+
+double Model::evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eigen::VectorXd& r, double& scale,
+                       double& eabs, bool matrix) {
+  Eigen::VectorXd rint = Eigen::VectorXd::Zero(3 * nv_), rext = Eigen::VectorXd::Zero(3 * nv_);
+  if (matrix) std::fill(kvals_.begin(), kvals_.end(), 0.0);
+  double Pi = 0.0;
+  eabs = 0.0;
+  double fi[9], fe[9];
+  Mat9 H;
+  const double* X = x.data();
+  for (int e = 0; e < nf_; ++e) {
+    double pe = element(e, X, L, lam, fi, fe, matrix ? &H : nullptr);
+    Pi += pe;
+    eabs += std::abs(pe);
+    for (int a = 0; a < 3; ++a)
+      for (int k = 0; k < 3; ++k) {
+        rint[3 * tri_(e, a) + k] += fi[3 * a + k];
+        rext[3 * tri_(e, a) + k] += fe[3 * a + k];
+      }
+    if (matrix) {
+      const int* p = &pos_[size_t(e) * 81];
+      for (int c = 0; c < 9; ++c)
+        for (int rr = 0; rr < 9; ++rr)
+          if (p[rr * 9 + c] >= 0) kvals_[p[rr * 9 + c]] += H(rr, c);
+    }
+  }
+  if (L.point_loads.size() == 3 * nv_) {
+    rext -= lam * L.point_loads;
+    double w = lam * L.point_loads.dot(x);
+    Pi -= w;
+    eabs += std::abs(w);
+  }
+  scale = std::max(rint.lpNorm<Eigen::Infinity>(), rext.lpNorm<Eigen::Infinity>());
+  r = rint + rext;
+  return Pi;
+}
+
+double Model::free_norm_inf(const Eigen::VectorXd& r) const {
+  double m = 0.0;
+  for (int i = 0; i < 3 * nv_; ++i)
+    if (fid_[i] >= 0) m = std::max(m, std::abs(r[i]));
+  return m;
+}
+
+double Model::energy(const Eigen::VectorXd& x, const Loads& L) const {
+  double fi[9], fe[9], Pi = 0.0;
+  for (int e = 0; e < nf_; ++e) Pi += element(e, x.data(), L, 1.0, fi, fe, nullptr);
+  if (L.point_loads.size() == 3 * nv_) Pi -= L.point_loads.dot(x);
+  return Pi;
+}
+
+Eigen::VectorXd Model::residual(const Eigen::VectorXd& x, const Loads& L) const {
+  Eigen::VectorXd r = Eigen::VectorXd::Zero(3 * nv_);
+  double fi[9], fe[9];
+  for (int e = 0; e < nf_; ++e) {
+    element(e, x.data(), L, 1.0, fi, fe, nullptr);
+    for (int j = 0; j < 9; ++j) r[3 * tri_(e, j / 3) + j % 3] += fi[j] + fe[j];
+  }
+  if (L.point_loads.size() == 3 * nv_) r -= L.point_loads;
+  return r;
+}
+
+Triplets Model::tangent(const Eigen::VectorXd& x, const Loads& L) const {
+  Triplets t;
+  t.reserve(size_t(nf_) * 81);
+  double fi[9], fe[9];
+  Mat9 H;
+  for (int e = 0; e < nf_; ++e) {
+    element(e, x.data(), L, 1.0, fi, fe, &H);
+    for (int rr = 0; rr < 9; ++rr)
+      for (int c = 0; c < 9; ++c)
+        t.emplace_back(3 * tri_(e, rr / 3) + rr % 3, 3 * tri_(e, c / 3) + c % 3, H(rr, c));
+  }
+  return t;
+}
+
+Triplets Model::sens_thickness(const Eigen::VectorXd& x, const Loads& L) const {
+  Triplets t;
+  t.reserve(size_t(nf_) * 9);
+  double xe[3][3], f[9];
+  for (int e = 0; e < nf_; ++e) {
+    gather(e, x.data(), xe);
+    svk_force(metric_[e], xe, 1.0, c_, nu_, f);
+    const double w = L.membrane_density * L.gravity * metric_[e].A0 / 3.0;
+    for (int j = 0; j < 9; ++j) t.emplace_back(3 * tri_(e, j / 3) + j % 3, e, f[j] + (j % 3 == 2 ? w : 0.0));
+  }
+  return t;
+}
+
+Triplets Model::sens_rest(const Eigen::VectorXd& x, const Loads& L) const {
+  Triplets t;
+  t.reserve(size_t(nf_) * 81);
+  double xe[3][3];
+  Dual X[3][3], f[9];
+  for (int e = 0; e < nf_; ++e) {
+    gather(e, x.data(), xe);
+    const double te = L.thickness[e], rho = L.membrane_density * L.gravity * te / 3.0;
+    for (int c = 0; c < 9; ++c) {
+      for (int a = 0; a < 3; ++a)
+        for (int k = 0; k < 3; ++k) X[a][k] = Dual(xrest_(tri_(e, a), k), (3 * a + k == c) ? 1.0 : 0.0);
+      RestMetric<Dual> m = rest_metric<Dual>(X);
+      svk_force(m, xe, te, c_, nu_, f);
+      const int col = 3 * tri_(e, c / 3) + c % 3;
+      for (int j = 0; j < 9; ++j) {
+        double v = f[j].d + (j % 3 == 2 ? rho * m.A0.d : 0.0);
+        if (v != 0.0) t.emplace_back(3 * tri_(e, j / 3) + j % 3, col, v);
+      }
+    }
+  }
+  return t;
+}
+
+Eigen::VectorXd Model::sens_pressure(const Eigen::VectorXd& x, const Loads& L) const {
+  Eigen::VectorXd r = Eigen::VectorXd::Zero(3 * nv_);
+  double xe[3][3], g[9];
+  for (int e = 0; e < nf_; ++e) {
+    gather(e, x.data(), xe);
+    if (L.follower)
+      follower_terms(xe, g, nullptr);
+    else
+      volume_terms(xe, g, nullptr);
+    for (int j = 0; j < 9; ++j) r[3 * tri_(e, j / 3) + j % 3] -= g[j];
+  }
+  return r;
+}
+
+Eigen::VectorXd Model::sens_area_load(const Eigen::VectorXd& x) const {
+  Eigen::VectorXd r = Eigen::VectorXd::Zero(3 * nv_);
+  double xe[3][3], dA[9];
+  for (int e = 0; e < nf_; ++e) {
+    gather(e, x.data(), xe);
+    double A = area_terms(xe, dA);
+    for (int a = 0; a < 3; ++a) r[3 * tri_(e, a) + 2] += A / 3.0;
+  }
+  return r;
+}
+
+Eigen::MatrixXd Model::principal_stress(const Eigen::VectorXd& x) const {
+  Eigen::MatrixXd s(nf_, 2);
+  double xe[3][3], out[2];
+  for (int e = 0; e < nf_; ++e) {
+    gather(e, x.data(), xe);
+    svk_principal(metric_[e], xe, c_, nu_, out);
+    s(e, 0) = out[0];
+    s(e, 1) = out[1];
+  }
+  return s;
+}
+
+}  // namespace pneuform

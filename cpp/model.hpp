@@ -1,0 +1,107 @@
+// Membrane model: mesh, rest metric, loads, assembly on a fixed sparsity pattern, Newton solver
+// with load stepping, parameter sensitivities and adjoint solves. Plain Eigen. SI units.
+#pragma once
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseLU>
+#include <vector>
+
+#include "membrane.hpp"
+
+namespace pneuform {
+
+using RowMatX3d = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using RowMatX3i = Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using SpMat = Eigen::SparseMatrix<double>;
+using Triplets = std::vector<Eigen::Triplet<double>>;
+
+// Load parameters; every load is multiplied by the load factor lam of the solver.
+struct Loads {
+  Eigen::VectorXd thickness;    // (f) m
+  double pressure = 0.0;        // Pa, follower, along the right-hand normal of the triangles
+  double area_load = 0.0;       // N/m^2 of *current* area, along -z (concrete layer)
+  double membrane_density = 0.0;  // kg/m^3, self-weight per rest volume, along -z
+  double gravity = 9.81;        // m/s^2
+  Eigen::VectorXd point_loads;  // (3n) N or empty
+  bool follower = false;        // per-face follower pressure instead of the volume potential
+  bool conservative() const { return !(follower && pressure != 0.0) && area_load == 0.0; }
+};
+
+struct SolveOptions {
+  double tol = 1e-10;      // relative: max|r_free| <= tol * max(max|f_int|, max|f_ext|)
+  int maxiter = 50;        // Newton iterations per load step
+  bool load_stepping = true;
+  double min_step = 1.0 / 1024.0;
+};
+
+struct SolveStats {
+  bool converged = false;
+  int iterations = 0, load_steps = 0, factorizations = 0;
+  double residual = 0.0, load_factor = 0.0;
+  std::vector<double> residual_history, load_factors, mu_history;  // mu: regularisation per factorisation
+  std::vector<int> step_iterations;
+  double t_assembly = 0.0, t_factorization = 0.0, t_solve = 0.0, t_total = 0.0;
+};
+
+class Model {
+ public:
+  Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vector<char>& fixed_dof, double E, double nu);
+  void set_rest(const RowMatX3d& rest);
+
+  int num_vertices() const { return nv_; }
+  int num_faces() const { return nf_; }
+  int num_free() const { return nfree_; }
+  bool rim_fixed() const { return rim_fixed_; }
+
+  // All-dof evaluations (x is the flattened (n,3) array).
+  double energy(const Eigen::VectorXd& x, const Loads& L) const;
+  Eigen::VectorXd residual(const Eigen::VectorXd& x, const Loads& L) const;
+  Triplets tangent(const Eigen::VectorXd& x, const Loads& L) const;
+  Triplets sens_thickness(const Eigen::VectorXd& x, const Loads& L) const;
+  Triplets sens_rest(const Eigen::VectorXd& x, const Loads& L) const;
+  Eigen::VectorXd sens_pressure(const Eigen::VectorXd& x, const Loads& L) const;
+  Eigen::VectorXd sens_area_load(const Eigen::VectorXd& x) const;
+  Eigen::MatrixXd principal_stress(const Eigen::VectorXd& x) const;  // (f,2) Pa
+
+  // Newton with load stepping; x holds the start on entry (fixed dofs at their start positions)
+  // and the last accepted state on exit. xfix: target positions of all dofs (used at fixed dofs).
+  SolveStats solve(Eigen::VectorXd& x, const Eigen::VectorXd& xfix, const Loads& L, const SolveOptions& o);
+  // Solve K^T lam = rhs on free dofs with the tangent of the last converged state (3n in/out).
+  Eigen::VectorXd adjoint(const Eigen::VectorXd& rhs);
+
+ private:
+  double element(int e, const double* X, const Loads& L, double lam, double rint[9], double rext[9],
+                 Mat9* H) const;
+  void gather(int e, const double* X, double x[3][3]) const;
+  // Residual (3n) and conservative energy; optionally the free tangent values into kvals_.
+  double evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eigen::VectorXd& r, double& scale,
+                  double& eabs, bool matrix);
+  void assemble_regulariser(const Loads& L);
+  bool factorize(double mu, bool symmetric, SolveStats& st);
+  Eigen::VectorXd solve_free(const Eigen::VectorXd& rhs_free, bool transpose);
+  bool newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOptions& o, double& mu, SolveStats& st,
+              int& its);
+  double free_norm_inf(const Eigen::VectorXd& r) const;
+
+  int nv_, nf_, nfree_;
+  double E_, nu_, c_;
+  RowMatX3i tri_;
+  RowMatX3d xrest_;
+  std::vector<RestMetric<double>> metric_;
+  std::vector<int> fid_;  // dof -> free index or -1
+  bool rim_fixed_ = true;
+  double size_ = 1.0;     // rest bounding-box diagonal
+  SpMat K_;               // free-dof pattern (full, both triangles)
+  std::vector<int> pos_;  // 81 per element: index into K_ values or -1
+  std::vector<double> kvals_, rvals_;
+  Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::AMDOrdering<int>> ldlt_;
+  Eigen::SparseLU<SpMat, Eigen::COLAMDOrdering<int>> lu_;
+  bool ldlt_analyzed_ = false, lu_analyzed_ = false;
+  // last converged state, for adjoint solves
+  bool have_state_ = false, state_factored_ = false, state_symmetric_ = true;
+  Eigen::VectorXd xstate_;
+  Loads lstate_;
+};
+
+}  // namespace pneuform

@@ -1,0 +1,226 @@
+// Newton-Raphson on the total potential with an exact tangent, Armijo line search, sparse LDL^T
+// (symbolic analysis once per model), automatic load stepping and a regularised start.
+//
+// Regularisation: the tangent is factorised as K + mu E R, where R is the geometric stiffness of
+// a unit isotropic prestress (a Laplacian on the rest mesh, positive definite once fixed dofs
+// are removed), i.e. the tangent of the membrane with an added prestress mu E. mu starts at 0
+// (plain Newton). When the factor is not positive definite (the flat, stress-free start has zero
+// out-of-plane stiffness; compression), the step is longer than the model, or the line search
+// fails, mu becomes max(10 mu, 1e-4); after a full step it shrinks tenfold and drops to 0 below
+// 1e-9, so the last iterations are (nearly) pure Newton and converge quadratically.
+// Non-conservative loads (follower pressure on a free rim, area load per current area) make the
+// tangent non-symmetric: then SparseLU is used and the line search runs on |r|.
+#include <chrono>
+#include <cmath>
+
+#include "model.hpp"
+
+namespace pneuform {
+
+namespace {
+double now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+void Model::assemble_regulariser(const Loads& L) {
+  std::fill(rvals_.begin(), rvals_.end(), 0.0);
+  for (int e = 0; e < nf_; ++e) {
+    const RestMetric<double>& m = metric_[e];
+    const double w = L.thickness[e] * m.A0;
+    const double a[2][2] = {{m.a11, m.a12}, {m.a12, m.a22}};
+    double B[3][3];  // B_ab = sum_im T_ia T_mb a^im
+    double sum = a[0][0] + a[0][1] + a[1][0] + a[1][1];
+    B[0][0] = sum;
+    for (int i = 0; i < 2; ++i) {
+      B[i + 1][0] = B[0][i + 1] = -(a[i][0] + a[i][1]);
+      for (int j = 0; j < 2; ++j) B[i + 1][j + 1] = a[i][j];
+    }
+    const int* p = &pos_[size_t(e) * 81];
+    for (int A = 0; A < 3; ++A)
+      for (int Bn = 0; Bn < 3; ++Bn)
+        for (int k = 0; k < 3; ++k) {
+          int q = p[(3 * A + k) * 9 + 3 * Bn + k];
+          if (q >= 0) rvals_[q] += w * B[A][Bn];
+        }
+  }
+}
+
+bool Model::factorize(double mu, bool symmetric, SolveStats& st) {
+  double t0 = now();
+  double* v = K_.valuePtr();
+  const double s = mu * E_;
+  for (size_t i = 0; i < kvals_.size(); ++i) v[i] = kvals_[i] + s * rvals_[i];
+  bool ok;
+  if (symmetric) {
+    if (!ldlt_analyzed_) {
+      ldlt_.analyzePattern(K_);
+      ldlt_analyzed_ = true;
+    }
+    ldlt_.factorize(K_);
+    ok = ldlt_.info() == Eigen::Success && nfree_ > 0 && ldlt_.vectorD().minCoeff() > 0.0;
+  } else {
+    if (!lu_analyzed_) {
+      lu_.analyzePattern(K_);
+      lu_analyzed_ = true;
+    }
+    lu_.factorize(K_);
+    ok = lu_.info() == Eigen::Success;
+  }
+  ++st.factorizations;
+  st.mu_history.push_back(ok ? mu : -mu - 1.0);
+  st.t_factorization += now() - t0;
+  return ok;
+}
+
+Eigen::VectorXd Model::solve_free(const Eigen::VectorXd& b, bool transpose) {
+  if (state_symmetric_) return ldlt_.solve(b);
+  if (transpose) return lu_.transpose().solve(b);
+  return lu_.solve(b);
+}
+
+bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOptions& o, double& mu,
+                   SolveStats& st, int& its) {
+  const bool sym = L.conservative();
+  state_symmetric_ = sym;
+  Eigen::VectorXd r, rt, rf(nfree_), d(nfree_), xt;
+  double scale, eabs, st_scale, st_eabs;
+  its = 0;
+  for (;;) {
+    double t0 = now();
+    double Pi = evaluate(x, L, lam, r, scale, eabs, true);
+    st.t_assembly += now() - t0;
+    const double rn = free_norm_inf(r);
+    st.residual_history.push_back(rn);
+    st.residual = rn;
+    if (!std::isfinite(rn)) return false;
+    if (rn <= o.tol * scale) return true;
+    if (its >= o.maxiter) return false;
+    for (int i = 0; i < 3 * nv_; ++i)
+      if (fid_[i] >= 0) rf[fid_[i]] = r[i];
+    const double rn2 = rf.norm();
+    const double cap = std::max(size_, (x.reshaped(3, nv_).rowwise().maxCoeff() - x.reshaped(3, nv_).rowwise().minCoeff()).norm());
+    bool accepted = false;
+    for (int attempt = 0; attempt < 40 && !accepted; ++attempt) {
+      if (attempt > 0) mu = std::max(10.0 * mu, 1e-4);
+      if (mu > 1e8) return false;
+      if (!factorize(mu, sym, st)) continue;
+      double t1 = now();
+      d = -solve_free(rf, false);
+      st.t_solve += now() - t1;
+      if (!d.allFinite() || d.lpNorm<Eigen::Infinity>() > cap) continue;
+      const double slope = rf.dot(d);
+      if (sym && !(slope < 0.0)) continue;
+      double alpha = 1.0;
+      for (int ls = 0; ls < 30; ++ls) {
+        xt = x;
+        for (int i = 0; i < 3 * nv_; ++i)
+          if (fid_[i] >= 0) xt[i] += alpha * d[fid_[i]];
+        double t2 = now();
+        double Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, false);
+        st.t_assembly += now() - t2;
+        double rtn_inf = free_norm_inf(rt);
+        bool ok;
+        if (!std::isfinite(Pt) || !std::isfinite(rtn_inf)) {
+          ok = false;
+        } else if (sym) {
+          ok = Pt <= Pi + 1e-4 * alpha * slope + 1e-12 * eabs;
+        } else {
+          double rt2 = 0.0;
+          for (int i = 0; i < 3 * nv_; ++i)
+            if (fid_[i] >= 0) rt2 += rt[i] * rt[i];
+          ok = std::sqrt(rt2) <= (1.0 - 1e-4 * alpha) * rn2 || rtn_inf <= o.tol * st_scale;
+        }
+        if (ok) {
+          accepted = true;
+          break;
+        }
+        if (sym) {  // safeguarded quadratic interpolation
+          double den = 2.0 * (Pt - Pi - slope * alpha);
+          double an = den > 0 ? -slope * alpha * alpha / den : 0.5 * alpha;
+          alpha = std::isfinite(an) ? std::min(0.5 * alpha, std::max(0.1 * alpha, an)) : 0.5 * alpha;
+        } else {
+          alpha *= 0.5;
+        }
+      }
+      if (accepted) {
+        x.swap(xt);
+        if (alpha == 1.0) {
+          mu *= 0.1;
+          if (mu < 1e-9) mu = 0.0;
+        }
+      }
+    }
+    if (!accepted) return false;
+    ++its;
+    ++st.iterations;
+  }
+}
+
+SolveStats Model::solve(Eigen::VectorXd& x, const Eigen::VectorXd& xfix, const Loads& L, const SolveOptions& o) {
+  double t0 = now();
+  SolveStats st;
+  have_state_ = state_factored_ = false;
+  assemble_regulariser(L);
+  Eigen::VectorXd xs = x;  // start positions of the fixed dofs
+  double lam = 0.0, dlam = 1.0, mu = 0.0;
+  while (lam < 1.0) {
+    double trial = std::min(1.0, lam + dlam);
+    Eigen::VectorXd xt = x;
+    for (int i = 0; i < 3 * nv_; ++i)
+      if (fid_[i] < 0) xt[i] = xs[i] + trial * (xfix[i] - xs[i]);
+    int its = 0;
+    double mu_try = mu;
+    bool ok = newton(xt, L, trial, o, mu_try, st, its);
+    st.step_iterations.push_back(ok ? its : -its);
+    if (ok) {
+      x = xt;
+      lam = trial;
+      mu = mu_try;
+      ++st.load_steps;
+      st.load_factors.push_back(lam);
+      if (its <= 8) dlam *= 2.0;
+    } else {
+      if (!o.load_stepping) break;
+      dlam = 0.5 * (trial - lam);
+      if (dlam < o.min_step) break;
+    }
+  }
+  st.load_factor = lam;
+  st.converged = lam >= 1.0;
+  if (st.converged) {
+    have_state_ = true;
+    xstate_ = x;
+    lstate_ = L;
+    state_symmetric_ = L.conservative();
+  }
+  st.t_total = now() - t0;
+  return st;
+}
+
+Eigen::VectorXd Model::adjoint(const Eigen::VectorXd& rhs) {
+  if (!have_state_) throw std::runtime_error("adjoint: no converged state; call solve() first");
+  if (!state_factored_) {
+    Eigen::VectorXd r;
+    double scale, eabs;
+    evaluate(xstate_, lstate_, 1.0, r, scale, eabs, true);
+    SolveStats st;
+    if (!factorize(0.0, lstate_.conservative(), st)) {
+      // an LDL^T with negative pivots still solves a nonsingular symmetric system
+      if (!lstate_.conservative() || ldlt_.info() != Eigen::Success)
+        throw std::runtime_error("adjoint: the tangent at the converged state is singular");
+    }
+    state_symmetric_ = lstate_.conservative();
+    state_factored_ = true;
+  }
+  Eigen::VectorXd b(nfree_);
+  for (int i = 0; i < 3 * nv_; ++i)
+    if (fid_[i] >= 0) b[fid_[i]] = rhs[i];
+  Eigen::VectorXd y = solve_free(b, true);
+  Eigen::VectorXd out = Eigen::VectorXd::Zero(3 * nv_);
+  for (int i = 0; i < 3 * nv_; ++i)
+    if (fid_[i] >= 0) out[i] = y[fid_[i]];
+  return out;
+}
+
+}  // namespace pneuform

@@ -1,0 +1,344 @@
+"""The importable verbs behind the CLI: ``fit`` and ``simulate`` a scene. SI units throughout.
+
+Both take a :class:`~compas_pneuform.scene.Scene` (or the path of a scene file) and return a
+new COMPAS mesh with the same vertex keys plus a plain-JSON report. Only the effects the scene
+lists are passed to the numerics; the others are passed as 0 / None and are not computed.
+"""
+
+import inspect
+import os
+import time
+
+import numpy as np
+from compas.datastructures import Mesh
+from scipy.spatial import ConvexHull
+from scipy.spatial import QhullError
+
+from .errors import PneuformError
+from .errors import SceneError
+from .scene import GRAVITY
+from .scene import Scene
+
+__all__ = ["fit", "simulate", "mesh_arrays", "triangulate", "span"]
+
+
+# ---------------------------------------------------------------------------
+# mesh <-> arrays
+# ---------------------------------------------------------------------------
+
+
+def mesh_arrays(mesh):
+    """Index arrays of a mesh for the numerics.
+
+    Returns
+    -------
+    keys : list of int
+        Vertex keys; row i of ``vertices`` is vertex ``keys[i]``.
+    vertices : (n, 3) float array, m
+    edges : (m, 2) int array
+        Edges of the faces (each once), as vertex indices.
+    faces : list of list of int
+        Face vertex indices in the order of ``mesh.faces()``.
+    """
+    keys = list(mesh.vertices())
+    index = {key: i for i, key in enumerate(keys)}
+    vertices = np.array([mesh.vertex_coordinates(key) for key in keys], dtype=float)
+    edges = np.array([[index[u], index[v]] for u, v in mesh.edges()], dtype=int).reshape(-1, 2)
+    faces = [[index[v] for v in mesh.face_vertices(f)] for f in mesh.faces()]
+    return keys, vertices, edges, faces
+
+
+def triangulate(vertices, faces):
+    """Triangles of polygon faces: quads split along their shorter diagonal, other polygons fanned.
+
+    Returns
+    -------
+    triangles : (f, 3) int array
+        Same orientation as the faces.
+    owner : (f,) int array
+        The face each triangle comes from.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> v = np.array([[0, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0.0]])
+    >>> triangulate(v, [[0, 1, 2, 3]])[0].tolist()
+    [[0, 1, 2], [0, 2, 3]]
+    """
+    triangles, owner = [], []
+    for i, face in enumerate(faces):
+        if len(face) == 4:
+            a, b, c, d = face
+            if np.linalg.norm(vertices[b] - vertices[d]) < np.linalg.norm(vertices[a] - vertices[c]):
+                tris = [[a, b, d], [b, c, d]]
+            else:
+                tris = [[a, b, c], [a, c, d]]
+        else:
+            tris = [[face[0], face[j], face[j + 1]] for j in range(1, len(face) - 1)]
+        triangles += tris
+        owner += [i] * len(tris)
+    return np.array(triangles, dtype=int).reshape(-1, 3), np.array(owner, dtype=int)
+
+
+def span(points):
+    """The span of a structure: the largest plan (xy) distance between two of its support points, m.
+
+    Examples
+    --------
+    >>> span([[0, 0, 0], [3, 0, 1], [3, 4, 0]])
+    5.0
+    """
+    xy = np.asarray(points, dtype=float).reshape(-1, 3)[:, :2]
+    if len(xy) < 2:
+        return 0.0
+    try:
+        xy = xy[ConvexHull(xy).vertices]
+    except (QhullError, ValueError):  # collinear or too few points: use them all
+        pass
+    d = np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+    return float(d.max())
+
+
+def _one_line(error):
+    return " ".join(str(error).split()) or type(error).__name__
+
+
+def _as_scene(scene):
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, (str, os.PathLike)):
+        return Scene.from_json(scene)
+    raise SceneError("expected a Scene or the path of a scene file, got {}".format(type(scene).__name__))
+
+
+def _settings(scene, section, functions, reserved):
+    """Scene settings of ``section`` checked against the keyword arguments of ``functions``."""
+    settings = scene.settings_for(section)
+    allowed = set()
+    for function in functions:
+        params = inspect.signature(function).parameters.values()
+        allowed |= {p.name for p in params if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL) and p.name != "self"}
+    allowed -= set(reserved)
+    for key in settings:
+        if key not in allowed:
+            raise SceneError("settings.{}.{}: unknown setting (known: {})".format(section, key, ", ".join(sorted(allowed))))
+    return settings
+
+
+def _area_load(scene):
+    """Concrete weight plus, if named, the membrane's own weight (N/m^2, acting in -z)."""
+    load = scene.area_load
+    if scene.effect("self_weight"):
+        t = (scene.material or {}).get("thickness")
+        if t is None:
+            raise SceneError("material.thickness: needed for the self_weight effect of the fit")
+        load += scene.membrane_density * t * GRAVITY
+    return load
+
+
+# ---------------------------------------------------------------------------
+# fit
+# ---------------------------------------------------------------------------
+
+
+def fit(scene, *, progress=False):
+    """Best-fit force densities so that the inflated, loaded network matches the target.
+
+    Parameters
+    ----------
+    scene : :class:`~compas_pneuform.scene.Scene` or str
+        The scene (or its file): target, supports, effects (pressure Pa, concrete m and kg/m^3,
+        point loads N, self_weight kg/m^3) and ``settings["fit"]`` passed on to
+        :func:`compas_pneuform.fitting.fit_forcedensities`.
+    progress : bool, optional
+        Show a progress bar.
+
+    Returns
+    -------
+    mesh : :class:`compas.datastructures.Mesh`
+        The fitted network with the target's vertex keys. Vertex attributes: ``deviation`` (m,
+        distance to the target surface), ``rx, ry, rz`` (reactions, N; zero at free vertices),
+        ``is_support``. Edge attributes: ``q`` (N/m), ``force`` (N), ``length`` (m).
+    report : dict
+        Plain JSON: ``converged``, ``iterations``, ``max_deviation`` (m), ``mean_deviation`` (m,
+        over free vertices), ``span`` (m, see :func:`span`: largest plan distance between two
+        supports), ``max_deviation_ratio`` (= max_deviation / span), ``effects`` (the effect
+        types simulated), ``time_s`` and more.
+    """
+    start = time.perf_counter()
+    scene = _as_scene(scene)
+    target = scene.target
+    if target is None:
+        raise SceneError("target: the scene has no target")
+    keys, vertices, edges, faces = mesh_arrays(target)
+    index = {key: i for i, key in enumerate(keys)}
+    supports = [index[k] for k in scene.fixed_keys(target)]
+    loose = sorted(set(range(len(keys))) - {i for face in faces for i in face})  # on no loaded face
+    fixed = np.array(sorted(set(supports) | set(loose)), dtype=int)
+    triangles, _ = triangulate(vertices, faces)
+    from .equilibrium import solve_equilibrium
+    from .fitting import fit_forcedensities
+
+    reserved = ("vertices", "edges", "fixed", "faces", "target_vertices", "target_triangles", "pressure", "area_load",
+                "point_loads", "progress")
+    settings = _settings(scene, "fit", [fit_forcedensities], reserved)
+    loads = dict(pressure=scene.pressure, area_load=_area_load(scene), point_loads=scene.point_loads(target))
+    result = fit_forcedensities(vertices=vertices, edges=edges, fixed=fixed, faces=faces, target_vertices=vertices,
+                                target_triangles=triangles, progress=progress, **loads, **settings)
+
+    mesh = Mesh()
+    mesh.attributes.update({"pressure": loads["pressure"], "area_load": loads["area_load"], "effects": scene.effect_types})
+    fixed_set = set(fixed.tolist())
+    X, R, deviation = np.asarray(result.vertices), np.asarray(result.reactions), np.asarray(result.deviation)
+    for i, key in enumerate(keys):
+        mesh.add_vertex(key=key, x=float(X[i, 0]), y=float(X[i, 1]), z=float(X[i, 2]), is_support=i in fixed_set,
+                        deviation=float(deviation[i]), rx=float(R[i, 0]), ry=float(R[i, 1]), rz=float(R[i, 2]))
+    for fkey in target.faces():
+        mesh.add_face(target.face_vertices(fkey), fkey=fkey)
+    q, forces, lengths = (np.asarray(a, dtype=float) for a in (result.forcedensities, result.forces, result.lengths))
+    for j, (u, v) in enumerate(edges):
+        mesh.edge_attributes((keys[u], keys[v]), ["q", "force", "length"], [float(q[j]), float(forces[j]), float(lengths[j])])
+
+    free = np.setdiff1d(np.arange(len(keys)), fixed)
+    max_dev = float(deviation.max()) if len(deviation) else 0.0
+    mean_dev = float(deviation[free].mean()) if len(free) else 0.0
+    s = span(vertices[supports])
+    # check: solve the fitted q again from the start geometry (no warm start), with the same effects
+    try:
+        check = solve_equilibrium(vertices=vertices, edges=edges, fixed=fixed, forcedensities=q, faces=faces, **loads)
+    except PneuformError as e:  # path dependent near the pressure ceiling: report, keep the fit's own state
+        check = None
+        check_error = _one_line(e)
+    report = {
+        "converged": bool(result.converged),
+        "iterations": int(result.iterations),
+        "max_deviation": max_dev,
+        "mean_deviation": mean_dev,
+        "span": s,
+        "max_deviation_ratio": max_dev / s if s > 0 else None,
+        "effects": scene.effect_types,
+        "time_s": time.perf_counter() - start,
+        "fit_time_s": float(getattr(result, "time_s", float("nan"))),
+        "objective": float(result.objective),
+        "gradient_norm": float(result.gradient_norm),
+        "residual": float(result.equilibrium.residual),
+        "equilibrium_iterations": int(check.iterations) if check is not None else None,
+        "load_steps": int(check.load_steps) if check is not None else None,
+        "equilibrium_mismatch": float(np.abs(check.vertices - X).max()) if check is not None else None,
+        "equilibrium_error": None if check is not None else check_error,
+        "pressure": loads["pressure"],
+        "area_load": loads["area_load"],
+        "span_definition": "largest plan (xy) distance between two support vertices",
+        "vertices": len(keys),
+        "edges": len(edges),
+        "faces": len(faces),
+        "supports": len(fixed),
+        "q_min": float(q.min()) if len(q) else None,
+        "q_max": float(q.max()) if len(q) else None,
+        "force_max": float(forces.max()) if len(forces) else None,
+    }
+    return mesh, report
+
+
+# ---------------------------------------------------------------------------
+# simulate
+# ---------------------------------------------------------------------------
+
+
+def simulate(scene):
+    """Inflate and load a rest membrane with the FEM (St. Venant-Kirchhoff membrane triangles).
+
+    The scene's ``"membrane"`` is the rest (unstressed) mesh; its faces are triangulated by
+    :func:`triangulate` (quads along their shorter diagonal, polygons fanned); the thickness is
+    ``scene.thickness`` per face (m) or ``material["thickness"]``; ``E`` (Pa) and ``nu`` come from
+    ``material``; ``settings["simulate"]`` is passed on to
+    :func:`compas_pneuform.fem.membrane.simulate_membrane`.
+
+    Returns
+    -------
+    mesh : :class:`compas.datastructures.Mesh`
+        The membrane's faces and vertex keys at the deformed positions. Face attributes
+        ``thickness`` (m), ``stress`` (list of the principal Cauchy stresses, Pa, of each of its
+        triangles) and ``stress_max`` (Pa); vertex attributes ``rest`` ([x, y, z] m), ``is_support``
+        and ``rx, ry, rz`` (support reactions, N).
+    report : dict
+        ``converged``, ``iterations``, ``residual`` (N), ``load_steps``, ``effects``, ``time_s`` and more.
+
+    Raises
+    ------
+    ConvergenceError
+        When the FEM does not reach equilibrium (never returned as a result).
+    """
+    start = time.perf_counter()
+    scene = _as_scene(scene)
+    membrane = scene.membrane
+    if membrane is None:
+        raise SceneError("membrane: simulate needs the rest mesh of the membrane")
+    material = scene.material or {}
+    for field in ("E", "nu"):
+        if field not in material:
+            raise SceneError("material.{}: needed to simulate the membrane".format(field))
+    keys, vertices, _, faces = mesh_arrays(membrane)
+    index = {key: i for i, key in enumerate(keys)}
+    fixed = np.array(sorted(index[k] for k in scene.fixed_keys(membrane)), dtype=int)
+    triangles, owner = triangulate(vertices, faces)
+    from .fem.membrane import MembraneModel
+    from .fem.membrane import simulate_membrane
+
+    if scene.thickness is not None:
+        face_thickness = np.asarray(scene.thickness, dtype=float)
+    elif "thickness" in material:
+        face_thickness = np.full(len(faces), float(material["thickness"]))
+    else:
+        raise SceneError("thickness: give per-face \"thickness\" or material.thickness (m)")
+    reserved = ("rest_vertices", "triangles", "fixed", "E", "nu", "thickness", "pressure", "area_load", "membrane_density",
+                "point_loads")
+    settings = _settings(scene, "simulate", [simulate_membrane, MembraneModel.solve], reserved)
+    result = simulate_membrane(
+        rest_vertices=vertices,
+        triangles=triangles,
+        fixed=fixed,
+        E=float(material["E"]),
+        nu=float(material["nu"]),
+        thickness=face_thickness[owner],
+        pressure=scene.pressure,
+        area_load=scene.area_load,
+        membrane_density=scene.membrane_density,
+        point_loads=scene.point_loads(membrane),
+        **settings,
+    )
+
+    X, R = np.asarray(result.vertices), np.asarray(result.reactions)
+    stress = np.asarray(result.stress, dtype=float).reshape(len(triangles), -1)
+    mesh = Mesh()
+    mesh.attributes.update({"effects": scene.effect_types, "E": float(material["E"]), "nu": float(material["nu"])})
+    fixed_set = set(fixed.tolist())
+    for i, key in enumerate(keys):
+        mesh.add_vertex(key=key, x=float(X[i, 0]), y=float(X[i, 1]), z=float(X[i, 2]), rest=vertices[i].tolist(),
+                        is_support=i in fixed_set, rx=float(R[i, 0]), ry=float(R[i, 1]), rz=float(R[i, 2]))
+    per_face = [[] for _ in faces]
+    for t, f in enumerate(owner):
+        per_face[f].append(stress[t].tolist())
+    for f, fkey in enumerate(membrane.faces()):
+        mesh.add_face(membrane.face_vertices(fkey), fkey=fkey, thickness=float(face_thickness[f]),
+                      stress=per_face[f], stress_max=float(np.max(per_face[f])))
+    displacement = np.linalg.norm(X - vertices, axis=1)
+    report = {
+        "converged": bool(result.converged),
+        "iterations": int(result.iterations),
+        "residual": float(result.residual),
+        "load_steps": int(result.load_steps),
+        "effects": scene.effect_types,
+        "time_s": time.perf_counter() - start,
+        "fem_time_s": float(result.time_s),
+        "load_factor": float(result.load_factor),
+        "residual_history": [float(r) for r in getattr(result, "residual_history", [])],
+        "pressure": scene.pressure,
+        "area_load": scene.area_load,
+        "vertices": len(keys),
+        "triangles": len(triangles),
+        "supports": len(fixed),
+        "max_displacement": float(displacement.max()) if len(displacement) else 0.0,
+        "stress_max": float(stress.max()) if stress.size else None,
+    }
+    return mesh, report

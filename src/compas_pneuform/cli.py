@@ -1,0 +1,173 @@
+"""The ``pneuform`` command line.
+
+    pneuform fit SCENE.json -o FIT.json [--report REPORT.json] [--progress] [--strict]
+    pneuform simulate SCENE.json -o OUT.json [--report REPORT.json] [--strict]
+    pneuform run SCENE.json -o OUTDIR [--method adjoint|ga] [--progress] [--strict]
+
+Exit codes: 0 done; 2 bad input or a solver error (one line on stderr, a PneuformError);
+3 finished but not converged with ``--strict`` (results are written, the report says so);
+1 an unexpected error (one line; ``--debug`` shows the traceback).
+Outputs are written atomically and never over an input file.
+
+Adding a subcommand (``run``, ``study``, ...)::
+
+    @command("run", "the whole pipeline into a folder")
+    def _run(parser):                      # configure the subparser
+        parser.add_argument("scene")
+        parser.add_argument("-o", "--output", required=True)
+        return _do_run                     # the handler: args -> exit code
+"""
+
+import argparse
+import json
+import os
+import sys
+import traceback
+
+from .errors import InputError
+from .errors import PneuformError
+
+__all__ = ["main", "command", "COMMANDS"]
+
+#: name -> (help, configure(parser) -> handler(args) -> int)
+COMMANDS = {}
+
+
+def command(name, help):
+    """Register a subcommand: decorate ``configure(parser) -> handler``."""
+
+    def register(configure):
+        COMMANDS[name] = (help, configure)
+        return configure
+
+    return register
+
+
+def _add_common(parser, output_help):
+    parser.add_argument("scene", help="scene JSON file")
+    parser.add_argument("-o", "--output", required=True, help=output_help)
+    parser.add_argument("--report", help="write the report (plain JSON) to this file")
+    parser.add_argument("--strict", action="store_true", help="exit with status 3 if the solver did not converge")
+
+
+def _finish(name, mesh, report, args, scene):
+    from . import io
+
+    io.write_json_atomic(mesh, args.output, inputs=scene.sources)
+    if args.report:
+        io.write_json_atomic(report, args.report, inputs=scene.sources + [args.output])
+    shown = ("converged", "iterations", "max_deviation", "max_deviation_ratio", "residual", "time_s")
+    summary = {k: report[k] for k in shown if k in report}
+    print("pneuform {}: {}".format(name, json.dumps(summary)))
+    if not report["converged"]:
+        print("pneuform {}: warning: did not converge (see the report)".format(name), file=sys.stderr)
+        return 3 if args.strict else 0
+    return 0
+
+
+@command("fit", "best-fit force densities of the network to the scene's target")
+def _fit(parser):
+    _add_common(parser, "fitted network (COMPAS mesh JSON)")
+    parser.add_argument("--progress", action="store_true", help="show a progress bar")
+
+    def handler(args):
+        from . import api
+        from .scene import Scene
+
+        scene = Scene.from_json(args.scene)
+        _check_outputs(args, scene)
+        mesh, report = api.fit(scene, progress=args.progress)
+        return _finish("fit", mesh, report, args, scene)
+
+    return handler
+
+
+@command("simulate", "inflate and load the scene's rest membrane (FEM)")
+def _simulate(parser):
+    _add_common(parser, "deformed membrane (COMPAS mesh JSON)")
+
+    def handler(args):
+        from . import api
+        from .scene import Scene
+
+        scene = Scene.from_json(args.scene)
+        _check_outputs(args, scene)
+        mesh, report = api.simulate(scene)
+        return _finish("simulate", mesh, report, args, scene)
+
+    return handler
+
+
+@command("run", "the whole pipeline (fit, materialise, group into k materials) into a folder")
+def _run(parser):
+    parser.add_argument("scene", help="scene JSON file")
+    parser.add_argument("-o", "--output", required=True, help="output folder (report.json, meshes, .vtu, PNGs)")
+    parser.add_argument("--method", choices=("adjoint", "ga"), help="materialisation optimiser (default: scene setting or adjoint)")
+    parser.add_argument("--progress", action="store_true", help="show progress")
+    parser.add_argument("--strict", action="store_true", help="exit with status 3 if a stage did not converge")
+
+    def handler(args):
+        from .pipeline import run
+        from .scene import Scene
+
+        scene = Scene.from_json(args.scene)
+        report = run(scene, args.output, progress=args.progress, method=args.method)
+        summary = {name: {k: report[name][k] for k in ("converged", "max_deviation", "max_deviation_ratio") if k in report[name]}
+                   for name in ("fit", "materialise", "grouped")}
+        print("pneuform run: {}".format(json.dumps(summary)))
+        if not report["converged"]:
+            print("pneuform run: warning: a stage did not converge (see report.json)", file=sys.stderr)
+            return 3 if args.strict else 0
+        return 0
+
+    return handler
+
+
+def _check_outputs(args, scene):
+    """Refuse before any work if an output would overwrite an input."""
+    from .io import _same_file
+
+    for out in (args.output, getattr(args, "report", None)):
+        if out and os.path.exists(out) and any(_same_file(out, src) for src in scene.sources):
+            raise InputError("{}: refusing to overwrite an input file; choose another output path".format(out))
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="pneuform", description="Inverse design of restrained pneumatic formwork (SI units).")
+    parser.add_argument("--debug", action="store_true", help="show the full traceback of errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, (help, configure) in COMMANDS.items():
+        p = sub.add_parser(name, help=help, description=help)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show the full traceback of errors")
+        p.set_defaults(handler=configure(p))
+    return parser
+
+
+def _one_line(error):
+    return " ".join(str(error).split()) or type(error).__name__
+
+
+def main(argv=None):
+    """Entry point of ``pneuform``; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.handler(args)
+    except PneuformError as e:
+        if args.debug:
+            traceback.print_exc()
+        print("pneuform: error: {}".format(_one_line(e)), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pneuform: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # unexpected: one line, the traceback only on request
+        if args.debug:
+            traceback.print_exc()
+        message = "{}: {} (run with --debug for the traceback)".format(type(e).__name__, _one_line(e))
+        print("pneuform: internal error: " + message, file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

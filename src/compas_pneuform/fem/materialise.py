@@ -1,0 +1,984 @@
+"""Materialise fitted force densities as a graded membrane (paper section 3.2, eqs 15-18).
+
+Units are SI: m, N, Pa. Thickness is handled as the *relative* thickness tau = t / t0 of the
+standard membrane (thickness t0, Young's modulus E), bounded by default to 0.12 <= tau <= 1.2.
+
+Discretisation
+--------------
+The target's faces are triangulated for the FEM by a **centroid fan**: triangles are kept, every
+other face (quad or n-gon) gets one extra vertex at the mean of its corners and is split into as
+many triangles as it has sides (4 for a quad). This is symmetric (no diagonal direction is
+preferred, unlike a split along one diagonal) and keeps the face orientation, so the outward
+normal of the pressure load is the target's. The first ``n`` FEM vertices are the target's own
+vertices; deviations are measured on those (the added centroids are free FEM nodes only). The
+target *surface* used for closest points is the same centroid-fan triangulation of the target.
+
+Initial materialisation (eqs 15-17)
+-----------------------------------
+An edge of the fitted network with force F and tributary width w (the area of its adjacent faces
+divided by twice its length) carries a membrane force per length n_e = F / w (N/m); a face takes
+the mean n_f of its edges. Keeping the strain F/(EA) = c uniform (eq 16) gives t_f = n_f / (E c):
+the thickness is proportional to the force. c is chosen so that the ``percentile`` (default 95th,
+area weighted) of n_f maps onto the upper thickness bound; faces outside the bounds are clipped.
+The rest (unstressed) mesh is the target scaled by r = l0 / l = 1 / (1 + c) (eqs 15, 17) about
+the centroid of the supports. The scaling centre does not matter for the membrane (a rigid
+translation of the rest shape changes no strain): the supports are fixed at their *target*
+positions in the FEM, whatever the rest mesh.
+
+Optimisation (eq 18)
+--------------------
+With X(tau, r, p) the FEM equilibrium (St. Venant-Kirchhoff, follower pressure p, concrete
+weight) the objective is
+
+    f = sum_i ||X_i - S_i||^2 / h^2  +  w ||L tau||^2
+
+with S_i the closest point of the target surface to X_i (``objective="surface"``) or the target
+vertex itself (``objective="vertex"``), h the mean edge length of the target (so that f is
+dimensionless), L the combinatorial face Laplacian (faces sharing an edge) and w the smoothing
+weight (scene setting ``"smoothing"``). The default optimiser is L-BFGS-B with exact **adjoint**
+gradients: per evaluation one Newton equilibrium (warm-started from the previous one) and one
+adjoint solve K^T lambda = df/dX with the factor of the converged tangent, then
+df/dtheta = -lambda . dR/dtheta for theta = thickness, rest shape (through r) and pressure.
+The genetic option (``method="ga"``) is scipy's differential evolution over a reduced
+parametrisation (see :func:`optimise`).
+"""
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+import scipy.optimize
+import scipy.sparse as sp
+
+from compas_pneuform.errors import InputError
+from compas_pneuform.errors import PneuformError
+
+__all__ = [
+    "STANDARD_MEMBRANE",
+    "Triangulation",
+    "triangulate",
+    "face_laplacian",
+    "face_areas",
+    "membrane_forces",
+    "InitialMaterialisation",
+    "initial_materialisation",
+    "MaterialiseProblem",
+    "MaterialiseResult",
+    "optimise",
+    "optimise_grouped",
+]
+
+#: The standard membrane (scene ``"material"`` defaults). E*t0 = 100 kN/m: an elastomeric
+#: (TPU-like) film of E = 50 MPa and 2 mm, whose strains under inflation pressures of a few
+#: hundred Pa plus 2 cm of concrete over vaults of 5-15 m span are a few percent.
+STANDARD_MEMBRANE = {"E": 50.0e6, "nu": 0.38, "thickness": 2.0e-3}
+
+
+# ---------------------------------------------------------------------------------------------
+# discretisation
+# ---------------------------------------------------------------------------------------------
+
+
+class Triangulation(NamedTuple):
+    """Centroid-fan triangulation of a polygon mesh (see the module docstring).
+
+    Attributes
+    ----------
+    vertices : ndarray (N, 3)
+        The n target vertices followed by one centroid per non-triangular face (m).
+    triangles : ndarray of int (T, 3)
+    face : ndarray of int (T,)
+        Source face of each triangle.
+    n_target : int
+        Number of target vertices (the first n rows of ``vertices``).
+    """
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    face: np.ndarray
+    n_target: int
+
+
+def _check_faces(faces, n):
+    faces = [list(map(int, f)) for f in faces]
+    if not faces:
+        raise InputError("materialise: the mesh has no (loaded) faces")
+    for i, f in enumerate(faces):
+        if len(f) < 3:
+            raise InputError(f"materialise: face {i} has fewer than 3 vertices")
+        if min(f) < 0 or max(f) >= n:
+            raise InputError(f"materialise: face {i} refers to a vertex outside 0..{n - 1}")
+    return faces
+
+
+def triangulate(vertices, faces):
+    """Triangulate polygon faces by a centroid fan (triangles are kept as they are).
+
+    Parameters
+    ----------
+    vertices : array_like (n, 3)
+        Vertex coordinates (m).
+    faces : sequence of sequences of int
+        Polygons (any length >= 3), oriented with their outward normal by the right-hand rule.
+
+    Returns
+    -------
+    Triangulation
+
+    Examples
+    --------
+    >>> tri = triangulate([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0]], [[0, 1, 2, 3], [1, 4, 2]])
+    >>> tri.vertices.shape, tri.triangles.shape, tri.face.tolist()
+    ((6, 3), (5, 3), [0, 0, 0, 0, 1])
+    >>> tri.vertices[5].tolist()
+    [0.5, 0.5, 0.0]
+    """
+    V = np.asarray(vertices, dtype=float)
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise InputError(f"materialise: vertices must have shape (n, 3), got {V.shape}")
+    if not np.all(np.isfinite(V)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(V), axis=1))[0])
+        raise InputError(f"materialise: vertex {bad} has a non-finite coordinate")
+    n = len(V)
+    faces = _check_faces(faces, n)
+    tris, owner, centres = [], [], []
+    for fi, f in enumerate(faces):
+        if len(f) == 3:
+            tris.append(f)
+            owner.append(fi)
+            continue
+        c = n + len(centres)
+        centres.append(V[f].mean(axis=0))
+        for a, b in zip(f, f[1:] + f[:1]):
+            tris.append([a, b, c])
+            owner.append(fi)
+    allv = np.vstack([V] + ([np.array(centres)] if centres else []))
+    return Triangulation(allv, np.array(tris, dtype=int), np.array(owner, dtype=int), n)
+
+
+def _face_edges(faces):
+    """Unique undirected edges of the faces and, per face, the indices of its edges."""
+    pairs = []
+    owner = []
+    for fi, f in enumerate(faces):
+        for a, b in zip(f, f[1:] + f[:1]):
+            pairs.append((min(a, b), max(a, b)))
+            owner.append(fi)
+    pairs = np.array(pairs, dtype=int)
+    edges, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    return edges, inverse.ravel(), np.array(owner, dtype=int)
+
+
+def face_areas(vertices, faces):
+    """Area of each polygon face (m^2), as the sum of its centroid-fan triangles.
+
+    Examples
+    --------
+    >>> face_areas([[0, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0]], [[0, 1, 2, 3]]).tolist()
+    [2.0]
+    """
+    tri = triangulate(vertices, faces)
+    X = tri.vertices[tri.triangles]
+    a = 0.5 * np.linalg.norm(np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]), axis=1)
+    return np.bincount(tri.face, weights=a, minlength=len(faces))
+
+
+def _vertex_laplacian(triangles, n):
+    """Combinatorial vertex Laplacian (N, N) of a triangle mesh."""
+    t = np.asarray(triangles, dtype=int)
+    i = np.r_[t[:, 0], t[:, 1], t[:, 2]]
+    j = np.r_[t[:, 1], t[:, 2], t[:, 0]]
+    A = sp.coo_matrix((np.ones(2 * len(i)), (np.r_[i, j], np.r_[j, i])), shape=(n, n)).tocsr()
+    A.data[:] = 1.0
+    return (sp.diags(np.asarray(A.sum(axis=1)).ravel()) - A).tocsr()
+
+
+def face_laplacian(faces):
+    """Combinatorial Laplacian of the face adjacency graph (faces sharing an edge).
+
+    (L tau)_f = deg(f) tau_f - sum of tau over the faces next to f; L is symmetric, its rows sum
+    to zero, so ||L tau|| vanishes for a uniform thickness.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix (F, F)
+
+    Examples
+    --------
+    >>> L = face_laplacian([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    >>> L.toarray().tolist()
+    [[1.0, -1.0, 0.0], [-1.0, 1.0, 0.0], [0.0, 0.0, 0.0]]
+    """
+    faces = [list(map(int, f)) for f in faces]
+    nf = len(faces)
+    _, eid, owner = _face_edges(faces)
+    order = np.argsort(eid, kind="stable")
+    e_sorted, f_sorted = eid[order], owner[order]
+    # consecutive entries with the same edge are the faces sharing it (manifold: at most two)
+    same = e_sorted[1:] == e_sorted[:-1]
+    i, j = f_sorted[:-1][same], f_sorted[1:][same]
+    A = sp.coo_matrix((np.ones(2 * len(i)), (np.r_[i, j], np.r_[j, i])), shape=(nf, nf)).tocsr()
+    A.data[:] = 1.0
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    return (sp.diags(deg) - A).tocsr()
+
+
+def membrane_forces(vertices, faces, edges, forces):
+    """Membrane force per unit length of each face from the fitted edge forces (N/m).
+
+    An edge with force F and tributary width w = (area of its adjacent faces) / (2 l) carries
+    n_e = F / w; each face takes the mean of n_e over its edges. For a square grid under uniform
+    membrane tension n this returns n.
+
+    Parameters
+    ----------
+    vertices : array_like (n, 3)
+        Geometry the forces belong to (m), e.g. the fitted equilibrium or the target.
+    faces : sequence of sequences of int
+    edges : array_like of int (m, 2)
+        The network's edges, in the order of ``forces``; every face side must be one of them.
+    forces : array_like (m,)
+        Axial edge forces (N).
+
+    Returns
+    -------
+    ndarray (F,)
+
+    Examples
+    --------
+    >>> V = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]]
+    >>> F = [[0, 1, 4, 3], [1, 2, 5, 4]]
+    >>> E = [[0, 1], [1, 2], [3, 4], [4, 5], [0, 3], [1, 4], [2, 5]]
+    >>> membrane_forces(V, F, E, [5.0, 5, 5, 5, 5, 10, 5]).tolist()  # boundary edges: half width
+    [10.0, 10.0]
+    """
+    V = np.asarray(vertices, dtype=float)
+    faces = _check_faces(faces, len(V))
+    E = np.asarray(edges, dtype=int).reshape(-1, 2)
+    Fo = np.asarray(forces, dtype=float).ravel()
+    if len(Fo) != len(E):
+        raise InputError(f"materialise: {len(Fo)} edge forces for {len(E)} edges")
+    fe, eid, owner = _face_edges(faces)
+    # map face sides onto the given edges
+    key = lambda a: a[:, 0].astype(np.int64) * (len(V) + 1) + a[:, 1]  # noqa: E731
+    Es = np.sort(E, axis=1)
+    order = np.argsort(key(Es))
+    pos = np.searchsorted(key(Es)[order], key(fe))
+    pos = np.clip(pos, 0, len(E) - 1)
+    found = key(Es)[order][pos] == key(fe)
+    if not np.all(found):
+        a, b = fe[np.flatnonzero(~found)[0]]
+        raise InputError(f"materialise: face side ({a}, {b}) is not an edge of the fitted network")
+    force_of = Fo[order[pos]]  # force of each unique face edge
+    area = face_areas(V, faces)
+    l = np.linalg.norm(V[fe[:, 1]] - V[fe[:, 0]], axis=1)
+    trib = np.bincount(eid, weights=area[owner], minlength=len(fe)) / (2.0 * l)
+    n_e = force_of / trib
+    count = np.bincount(owner, minlength=len(faces))
+    return np.bincount(owner, weights=n_e[eid], minlength=len(faces)) / count
+
+
+# ---------------------------------------------------------------------------------------------
+# initial materialisation (eqs 15-17)
+# ---------------------------------------------------------------------------------------------
+
+
+class InitialMaterialisation(NamedTuple):
+    """Result of :func:`initial_materialisation`.
+
+    Attributes
+    ----------
+    r : float
+        Rest-shape scale l0 / l = 1 / (1 + strain).
+    strain : float
+        The uniform deformation ratio c = F / (EA) (eq 16).
+    thickness : ndarray (F,)
+        Per-face thickness (m), clipped to the bounds.
+    relative_thickness : ndarray (F,)
+        thickness / t0.
+    membrane_force : ndarray (F,)
+        Membrane force per length from the fit (N/m).
+    rest_vertices : ndarray (N, 3)
+        The centroid-fan triangulated target scaled by r about ``centre`` (m).
+    centre : ndarray (3,)
+        The scaling centre (centroid of the supports).
+    """
+
+    r: float
+    strain: float
+    thickness: np.ndarray
+    relative_thickness: np.ndarray
+    membrane_force: np.ndarray
+    rest_vertices: np.ndarray
+    centre: np.ndarray
+
+
+def scaled_rest(vertices, centre, r):
+    """Rest vertices: ``centre + r (vertices - centre)`` (m)."""
+    V = np.asarray(vertices, dtype=float)
+    return centre + r * (V - centre)
+
+
+def initial_materialisation(
+    forces, *, target_vertices, faces, edges, fixed, E, thickness, bounds=(0.12, 1.2), percentile=95.0
+):
+    """Thickness per face and rest-shape scale from the fitted edge forces (eqs 15-17).
+
+    Parameters
+    ----------
+    forces : array_like (m,) or FitResult
+        Fitted axial edge forces (N), or anything with a ``forces`` attribute.
+    target_vertices : array_like (n, 3)
+        Target vertices (m); the forces are mapped to faces on this geometry.
+    faces : sequence of sequences of int
+        Loaded faces of the target.
+    edges : array_like of int (m, 2)
+        Edges of the fitted network, in the order of ``forces``.
+    fixed : array_like of int
+        Supported vertices (the scaling centre is their centroid).
+    E : float
+        Young's modulus of the standard membrane (Pa).
+    thickness : float
+        Thickness t0 of the standard membrane (m).
+    bounds : (float, float)
+        Bounds of the relative thickness t / t0.
+    percentile : float
+        Area-weighted percentile of the face forces that is mapped onto the upper bound.
+
+    Returns
+    -------
+    InitialMaterialisation
+
+    Examples
+    --------
+    >>> V = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]]
+    >>> F = [[0, 1, 4, 3], [1, 2, 5, 4]]
+    >>> E = [[0, 1], [1, 2], [3, 4], [4, 5], [0, 3], [1, 4], [2, 5]]
+    >>> m = initial_materialisation([50.0] * 5 + [100.0, 50.0], target_vertices=V, faces=F, edges=E, fixed=[0, 2, 3, 5],
+    ...                             E=1e5, thickness=1e-2, bounds=(0.1, 1.0), percentile=100)
+    >>> round(m.strain, 6), round(m.r, 6), m.relative_thickness.tolist()  # n = 100 N/m everywhere
+    (0.1, 0.909091, [1.0, 1.0])
+    """
+    F = np.asarray(getattr(forces, "forces", forces), dtype=float)
+    V = np.asarray(target_vertices, dtype=float)
+    fixed = np.asarray(fixed, dtype=int).ravel()
+    if E <= 0 or thickness <= 0:
+        raise InputError(f"materialise: E ({E}) and thickness ({thickness}) must be positive")
+    lo, hi = map(float, bounds)
+    if not 0 < lo < hi:
+        raise InputError(f"materialise: thickness bounds must satisfy 0 < lower < upper, got {bounds}")
+    if fixed.size == 0:
+        raise InputError("materialise: no supports (fixed vertices)")
+    if np.any(F <= 0):
+        raise InputError(f"materialise: edge {int(np.flatnonzero(F <= 0)[0])} has a non-positive force; a membrane carries tension only")
+    nf = membrane_forces(V, faces, edges, F)
+    area = face_areas(V, faces)
+    order = np.argsort(nf)
+    cum = np.cumsum(area[order]) / area.sum()
+    n_ref = nf[order][min(np.searchsorted(cum, percentile / 100.0 - 1e-12), len(nf) - 1)]
+    strain = n_ref / (E * thickness * hi)
+    rel = np.clip(nf / (E * thickness * strain), lo, hi)
+    r = 1.0 / (1.0 + strain)
+    centre = V[fixed].mean(axis=0)
+    tri = triangulate(V, faces)
+    return InitialMaterialisation(
+        r=float(r),
+        strain=float(strain),
+        thickness=rel * thickness,
+        relative_thickness=rel,
+        membrane_force=nf,
+        rest_vertices=scaled_rest(tri.vertices, centre, r),
+        centre=centre,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# the objective of eq 18 and its adjoint gradient
+# ---------------------------------------------------------------------------------------------
+
+
+class Evaluation(NamedTuple):
+    """One evaluation of :meth:`MaterialiseProblem.evaluate`.
+
+    Attributes
+    ----------
+    objective : float
+        f (dimensionless, see the module docstring).
+    grad_thickness : ndarray (F,) or None
+        df / d tau (relative thickness per face).
+    grad_strain : float or None
+        df / dc, with r = 1 / (1 + c).
+    grad_pressure : float or None
+        df / dp (1/Pa).
+    vertices : ndarray (N, 3)
+        Equilibrium of the FEM vertices (m).
+    deviation : ndarray (n,)
+        Distance of each target vertex to the target surface (or its target position) (m).
+    fem : MembraneResult
+    """
+
+    objective: float
+    grad_thickness: np.ndarray
+    grad_strain: float
+    grad_pressure: float
+    vertices: np.ndarray
+    deviation: np.ndarray
+    fem: object
+    grad_rest: np.ndarray = None
+
+
+class MaterialiseProblem:
+    """The membrane materialisation problem of one target (eq 18), with adjoint gradients.
+
+    The FEM model (:class:`compas_pneuform.fem.membrane.MembraneModel`) is built once; every
+    evaluation rescales its rest shape (keeping the symbolic factorisation) and warm-starts Newton
+    from the previous equilibrium.
+
+    Parameters
+    ----------
+    target_vertices : array_like (n, 3)
+        Target vertices (m).
+    faces : sequence of sequences of int
+        Loaded faces (oriented outward).
+    fixed : array_like of int
+        Supported vertices; held at their target positions.
+    E, nu : float
+        Young's modulus (Pa) and Poisson's ratio of the standard membrane.
+    thickness : float
+        Thickness t0 of the standard membrane (m).
+    area_load : float
+        Concrete weight per area, N/m^2 acting in -z (0: not simulated).
+    membrane_density : float
+        Density of the membrane (kg/m^3) for its own weight (0: not simulated).
+    centre : array_like (3,), optional
+        Scaling centre of the rest shape; default the centroid of the supports.
+    smoothing : float
+        Weight w of the thickness Laplacian term.
+    rest_smoothing : float
+        Weight of the vertex-Laplacian term of a free rest shape (only used with an offset).
+    objective : {"surface", "vertex"}
+        Distance to the closest point of the target surface, or to the target vertex.
+    tol : float
+        Newton tolerance of the FEM (N).
+    """
+
+    def __init__(
+        self,
+        *,
+        target_vertices,
+        faces,
+        fixed,
+        E,
+        nu,
+        thickness,
+        area_load=0.0,
+        membrane_density=0.0,
+        centre=None,
+        smoothing=1e-3,
+        rest_smoothing=1e-2,
+        objective="surface",
+        tol=1e-9,
+    ):
+        from compas_pneuform.fem.membrane import MembraneModel
+
+        if objective not in ("surface", "vertex"):
+            raise InputError(f"materialise: objective must be 'surface' or 'vertex', got {objective!r}")
+        self.tri = triangulate(target_vertices, faces)
+        self.faces = [list(map(int, f)) for f in faces]
+        self.fixed = np.unique(np.asarray(fixed, dtype=int).ravel())
+        n = self.tri.n_target
+        if self.fixed.size == 0:
+            raise InputError("materialise: no supports (fixed vertices)")
+        if self.fixed.min() < 0 or self.fixed.max() >= n:
+            raise InputError(f"materialise: a support index is outside 0..{n - 1}")
+        self.n = n
+        self.E, self.nu, self.t0 = float(E), float(nu), float(thickness)
+        self.area_load = float(area_load)
+        self.membrane_density = float(membrane_density)
+        self.smoothing = float(smoothing)
+        self.rest_smoothing = float(rest_smoothing)
+        self.objective_kind = objective
+        self.tol = float(tol)
+        self.target = self.tri.vertices  # (N, 3) target incl. centroids
+        T, F = len(self.tri.triangles), len(self.faces)
+        self.P = sp.csr_matrix((np.ones(T), (np.arange(T), self.tri.face)), shape=(T, F))
+        self.L = face_laplacian(self.faces)
+        self.Lv = _vertex_laplacian(self.tri.triangles, len(self.target))
+        self.area = face_areas(self.tri.vertices[:n], self.faces)
+        e, _, _ = _face_edges(self.faces)
+        self.h = float(np.linalg.norm(self.target[e[:, 1]] - self.target[e[:, 0]], axis=1).mean())
+        self.centre = self.target[self.fixed].mean(axis=0) if centre is None else np.asarray(centre, float)
+        self.d_rest_dr = (self.target - self.centre).ravel()
+        self.measured = np.ones(n, dtype=bool)
+        self.measured[self.fixed] = False
+        self.model = MembraneModel(
+            rest_vertices=self.target, triangles=self.tri.triangles, fixed=self.fixed, E=self.E, nu=self.nu
+        )
+        self._x = self.target.copy()
+        self.nsolves = 0
+
+    # -- pieces -------------------------------------------------------------------------------
+
+    def loads(self, tau, pressure):
+        """Keyword loads of the FEM for relative thickness ``tau`` (F,) and pressure (Pa)."""
+        kw = {"thickness": self.t0 * np.asarray(tau, dtype=float)[self.tri.face]}
+        if pressure:
+            kw["pressure"] = float(pressure)
+        if self.area_load:
+            kw["area_load"] = self.area_load
+        if self.membrane_density:
+            kw["membrane_density"] = self.membrane_density
+        return kw
+
+    def rest_vertices(self, strain, offset=None):
+        """Rest shape for the uniform strain c: the target scaled by r = 1 / (1 + c) (m), plus an
+        optional per-vertex ``offset`` (N, 3) (m) when the rest shape is free."""
+        rest = scaled_rest(self.target, self.centre, 1.0 / (1.0 + strain))
+        return rest if offset is None else rest + np.asarray(offset, dtype=float).reshape(rest.shape)
+
+    def equilibrium(self, tau, strain, pressure, *, offset=None, x0=None):
+        """FEM equilibrium for (tau, c, p), warm-started from the previous one.
+
+        Raises a :class:`~compas_pneuform.errors.PneuformError` when there is none.
+        """
+        self.model.set_rest_vertices(self.rest_vertices(strain, offset))
+        kw = dict(self.loads(tau, pressure), fixed_positions=self.target[self.fixed], tol=self.tol)
+        try:
+            res = self.model.solve(x0=self._x if x0 is None else x0, raise_on_failure=True, **kw)
+        except PneuformError:
+            # the warm start can lie outside the basin of this equilibrium: start again from the target
+            res = self.model.solve(x0=self.target, raise_on_failure=True, **kw)
+        self.nsolves += 1
+        self._x = np.array(res.vertices, dtype=float)
+        return res
+
+    def deviation(self, X):
+        """Closest targets S (n, 3) and distances (n,) of the target vertices of state X (m)."""
+        P = np.asarray(X, dtype=float)[: self.n]
+        if self.objective_kind == "vertex":
+            S = self.target[: self.n].copy()
+        else:
+            from compas_pneuform.geometry import closest_points
+
+            S = np.asarray(closest_points(P, self.target, self.tri.triangles)[0], dtype=float)
+        S[self.fixed] = P[self.fixed]
+        return S, np.linalg.norm(P - S, axis=1)
+
+    def surface_deviation(self, X):
+        """Distance of the target vertices of state X to the target surface (m)."""
+        return self.distance_all(np.asarray(X)[: self.n])
+
+    def distance_all(self, X):
+        """Distance of every given point (e.g. all FEM vertices) to the target surface (m)."""
+        from compas_pneuform.geometry import closest_points
+
+        return np.asarray(closest_points(np.asarray(X, float), self.target, self.tri.triangles)[1], float)
+
+    # -- objective ----------------------------------------------------------------------------
+
+    def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True):
+        """Objective of eq 18 and, with ``gradient``, its adjoint gradient.
+
+        Parameters
+        ----------
+        tau : array_like (F,)
+            Relative thickness per face.
+        strain : float
+            Uniform deformation ratio c (rest scale r = 1 / (1 + c)).
+        pressure : float
+            Inflation pressure (Pa).
+        offset : array_like (N, 3), optional
+            Free rest shape: offset of each rest vertex from the scaled target (m); adds the
+            term ``rest_smoothing * ||Lv offset / h||^2`` (Lv the vertex Laplacian of the FEM mesh).
+
+        Returns
+        -------
+        Evaluation
+            With ``grad_rest`` (N, 3) = df / d offset when ``offset`` is given.
+        """
+        tau = np.asarray(tau, dtype=float)
+        res = self.equilibrium(tau, strain, pressure, offset=offset)
+        X = self._x
+        S, d = self.deviation(X)
+        diff = X[: self.n] - S
+        Lt = self.L @ tau
+        f = float(np.sum(diff**2) / self.h**2 + self.smoothing * (Lt @ Lt))
+        if offset is not None:
+            Lo = self.Lv @ (np.asarray(offset, dtype=float).reshape(-1, 3) / self.h)
+            f += self.rest_smoothing * float(np.sum(Lo**2))
+        if not gradient:
+            return Evaluation(f, None, None, None, X, d, res)
+        rhs = np.zeros_like(X)
+        rhs[: self.n] = 2.0 * diff / self.h**2
+        lam = np.asarray(self.model.adjoint(rhs), dtype=float).ravel()
+        sens = self.model.sensitivities(X, **self.loads(tau, pressure))
+        g_tau = -self.t0 * (self.P.T @ (sens["thickness"].T @ lam)) + 2.0 * self.smoothing * (self.L.T @ Lt)
+        r = 1.0 / (1.0 + strain)
+        g_strain = -float(lam @ (sens["rest_vertices"] @ self.d_rest_dr)) * (-(r**2))
+        g_p = -float(lam @ np.asarray(sens["pressure"]).ravel()) if pressure else 0.0
+        g_rest = None
+        if offset is not None:
+            g_rest = -(sens["rest_vertices"].T @ lam).reshape(-1, 3)
+            g_rest = g_rest + 2.0 * self.rest_smoothing / self.h * (self.Lv.T @ Lo)
+        return Evaluation(f, np.asarray(g_tau).ravel(), g_strain, g_p, X, d, res, g_rest)
+
+
+# ---------------------------------------------------------------------------------------------
+# optimisers
+# ---------------------------------------------------------------------------------------------
+
+
+class MaterialiseResult(NamedTuple):
+    """Result of :func:`optimise` / :func:`optimise_grouped`.
+
+    Attributes
+    ----------
+    r : float
+        Rest-shape scale l0 / l.
+    strain : float
+        Uniform deformation ratio c = 1 / r - 1.
+    thickness : ndarray (F,)
+        Thickness per face (m).
+    relative_thickness : ndarray (F,)
+        Thickness per face relative to the standard membrane.
+    pressure : float
+        Inflation pressure (Pa).
+    vertices : ndarray (N, 3)
+        Inflated FEM vertices (the first n are the target's) (m).
+    rest_vertices : ndarray (N, 3)
+        Rest (cutting) shape of the membrane (m).
+    deviation : ndarray (n,)
+        Distance of each target vertex to the target surface (m).
+    max_deviation : float
+        (m)
+    objective : float
+    converged : bool
+        The optimiser met its tolerance (for the genetic algorithm: its population converged).
+    iterations : int
+    nfev : int
+        Objective (FEM equilibrium) evaluations.
+    time_s : float
+    history : list of float
+        Best objective after each iteration.
+    method : str
+    message : str
+    labels : ndarray (F,) or None
+        Group of each face (grouped result only).
+    group_thickness : ndarray (k,) or None
+        Relative thickness of each group (grouped result only).
+    rest_offset : ndarray (N, 3) or None
+        Offset of the rest shape from the scaled target (free rest shape only) (m).
+    """
+
+    r: float
+    strain: float
+    thickness: np.ndarray
+    relative_thickness: np.ndarray
+    pressure: float
+    vertices: np.ndarray
+    rest_vertices: np.ndarray
+    deviation: np.ndarray
+    max_deviation: float
+    objective: float
+    converged: bool
+    iterations: int
+    nfev: int
+    time_s: float
+    history: list
+    method: str
+    message: str
+    labels: np.ndarray = None
+    group_thickness: np.ndarray = None
+    rest_offset: np.ndarray = None
+
+
+class _Scaled:
+    """L-BFGS-B over z = [z_tau (tau = M z_tau), c / c0, (p / p0), (offset / h)] with failure handling."""
+
+    def __init__(self, problem, M, strain0, pressure0, fix_pressure, free_rest):
+        self.pb, self.M = problem, M
+        self.c0, self.p0 = float(strain0), float(pressure0)
+        self.fix_p = fix_pressure or pressure0 == 0.0
+        self.free_rest = bool(free_rest)
+        self.nt = M.shape[1]
+        self.nz = self.nt + 1 + (0 if self.fix_p else 1)
+        self.f_scale = None
+        self.last = None  # (f, g) of the last successful evaluation
+        self.nfev = 0
+        self.history = []
+        self.best = (np.inf, None)
+
+    def split(self, z):
+        tau = self.M @ z[: self.nt]
+        c = self.c0 * z[self.nt]
+        p = self.p0 if self.fix_p else self.p0 * z[self.nt + 1]
+        offset = z[self.nz :].reshape(-1, 3) * self.pb.h if self.free_rest else None
+        return tau, c, p, offset
+
+    def __call__(self, z):
+        self.nfev += 1
+        tau, c, p, offset = self.split(z)
+        try:
+            ev = self.pb.evaluate(tau, c, p, offset=offset)
+        except PneuformError:
+            self.pb._x = self.pb.target.copy()
+            if self.last is None:
+                raise
+            return 10.0 * max(self.last[0], 1.0), self.last[1]
+        if self.f_scale is None:
+            self.f_scale = 1.0 / max(ev.objective, 1e-300)
+        g = [self.M.T @ ev.grad_thickness, [ev.grad_strain * self.c0]]
+        if not self.fix_p:
+            g.append([ev.grad_pressure * self.p0])
+        if self.free_rest:
+            g.append(ev.grad_rest.ravel() * self.pb.h)
+        g = np.concatenate(g) * self.f_scale
+        f = ev.objective * self.f_scale
+        self.last = (f, g)
+        if ev.objective < self.best[0]:
+            self.best = (ev.objective, np.array(z))
+        return f, g
+
+
+def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0, history, method, message,
+            labels=None, groups=None):
+    ev = problem.evaluate(tau, c, p, offset=offset, gradient=False)
+    d = problem.surface_deviation(ev.vertices)
+    r = 1.0 / (1.0 + c)
+    return MaterialiseResult(
+        r=float(r),
+        strain=float(c),
+        thickness=problem.t0 * np.asarray(tau, float),
+        relative_thickness=np.asarray(tau, float),
+        pressure=float(p),
+        vertices=ev.vertices.copy(),
+        rest_vertices=problem.rest_vertices(c, offset),
+        deviation=d,
+        max_deviation=float(d.max()),
+        objective=ev.objective,
+        converged=bool(converged),
+        iterations=int(iterations),
+        nfev=int(nfev),
+        time_s=time.perf_counter() - t0,
+        history=list(history),
+        method=method,
+        message=str(message),
+        labels=labels,
+        group_thickness=groups,
+        rest_offset=None if offset is None else np.asarray(offset, float).copy(),
+    )
+
+
+def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
+            maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None):
+    t_start = time.perf_counter()
+    fun = _Scaled(problem, M, strain0, pressure0, fix_pressure, free_rest)
+    lo, hi = bounds
+    c_lo, c_hi = strain_bounds
+    z0 = [np.clip(z_tau0, lo, hi), [1.0]]
+    bnds = [(lo, hi)] * M.shape[1] + [(c_lo / strain0, c_hi / strain0)]
+    if not fun.fix_p:
+        p_lo, p_hi = (0.25 * pressure0, 4.0 * pressure0) if pressure_bounds is None else pressure_bounds
+        z0.append([1.0])
+        bnds.append((p_lo / pressure0, p_hi / pressure0))
+    if free_rest:
+        off = np.zeros(3 * len(problem.target)) if offset0 is None else np.asarray(offset0, float).ravel()
+        z0.append(off / problem.h)
+        bnds += [(None, None)] * len(off)
+    z0 = np.concatenate(z0)
+
+    def cb(zk):
+        fun.history.append(fun.best[0])
+        if callback is not None:
+            callback(len(fun.history), fun.best[0])
+
+    opt = scipy.optimize.minimize(
+        fun, z0, jac=True, method="L-BFGS-B", bounds=bnds, callback=cb,
+        options={"maxiter": int(maxiter), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
+    )
+    z = fun.best[1] if fun.best[1] is not None else opt.x
+    tau, c, p, offset = fun.split(z)
+    return _result(
+        problem, tau, c, p, offset=offset, converged=opt.success, iterations=opt.nit, nfev=fun.nfev, t0=t_start,
+        history=fun.history, method=method, message=opt.message, labels=labels,
+        groups=None if labels is None else np.asarray(z[: M.shape[1]], float),
+    )
+
+
+def _plan_basis(problem):
+    """Smooth multiplicative basis over the plan of the face centroids: 1, x, y, x^2, xy, y^2."""
+    C = np.array([problem.tri.vertices[f].mean(axis=0) for f in problem.faces])[:, :2]
+    lo, hi = C.min(axis=0), C.max(axis=0)
+    u = 2.0 * (C - lo) / np.where(hi > lo, hi - lo, 1.0) - 1.0
+    x, y = u[:, 0], u[:, 1]
+    return np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+
+
+def _ga(problem, tau0, strain0, pressure0, *, bounds, fix_pressure, maxiter, tol, seed, popsize, callback):
+    """Differential evolution over tau = clip(tau0 * exp(B a)), c / c0 and p / p0."""
+    t_start = time.perf_counter()
+    B = _plan_basis(problem)
+    lo, hi = bounds
+    fix_p = fix_pressure or pressure0 == 0.0
+    nb = B.shape[1]
+    history = []
+    state = {"nfev": 0, "best": (np.inf, None)}
+
+    def split(z):
+        tau = np.clip(tau0 * np.exp(B @ z[:nb]), lo, hi)
+        c = strain0 * z[nb]
+        p = pressure0 if fix_p else pressure0 * z[nb + 1]
+        return tau, c, p
+
+    def fun(z):
+        state["nfev"] += 1
+        tau, c, p = split(z)
+        try:
+            f = problem.evaluate(tau, c, p, gradient=False).objective
+        except PneuformError:
+            problem._x = problem.target.copy()
+            return 1e30
+        if f < state["best"][0]:
+            state["best"] = (f, np.array(z))
+        return f
+
+    def cb(xk, convergence=None):
+        history.append(state["best"][0])
+        if callback is not None:
+            callback(len(history), state["best"][0])
+
+    bnds = [(-1.0, 1.0)] * nb + [(0.3, 3.0)] + ([] if fix_p else [(0.5, 2.0)])
+    x0 = np.r_[np.zeros(nb), 1.0, [] if fix_p else [1.0]]
+    opt = scipy.optimize.differential_evolution(
+        fun, bnds, x0=x0, maxiter=int(maxiter), popsize=int(popsize), tol=tol, seed=seed, polish=False,
+        callback=cb, init="sobol",
+    )
+    z = state["best"][1] if state["best"][1] is not None else opt.x
+    tau, c, p = split(z)
+    return _result(problem, tau, c, p, converged=opt.success, iterations=opt.nit, nfev=state["nfev"],
+                   t0=t_start, history=history, method="ga", message=opt.message)
+
+
+def optimise(
+    problem,
+    *,
+    thickness0,
+    strain0,
+    pressure0,
+    bounds=(0.12, 1.2),
+    method="adjoint",
+    optimise_pressure=True,
+    maxiter=200,
+    tol=1e-10,
+    strain_bounds=(0.002, 0.25),
+    pressure_bounds=None,
+    seed=0,
+    popsize=10,
+    free_rest=False,
+    callback=None,
+):
+    """Optimise the relative thickness per face, the rest scale r and the pressure p (eq 18).
+
+    Parameters
+    ----------
+    problem : MaterialiseProblem
+    thickness0 : array_like (F,)
+        Start relative thickness (e.g. from :func:`initial_materialisation`).
+    strain0 : float
+        Start uniform strain c (r = 1 / (1 + c)).
+    pressure0 : float
+        Start pressure (Pa); 0 means no pressure (not optimised).
+    bounds : (float, float)
+        Bounds of the relative thickness.
+    method : {"adjoint", "ga"}
+        ``"adjoint"``: L-BFGS-B with adjoint gradients over every face thickness, the strain c
+        within ``strain_bounds`` and the pressure within ``pressure_bounds`` (Pa; default
+        0.25 to 4 times ``pressure0``).
+        ``"ga"``: scipy's differential evolution (``maxiter`` generations of ``popsize`` x
+        dimension members, ``seed``) over a reduced parametrisation: tau = clip(tau0 exp(B a))
+        with B the six quadratic polynomials over the plan (a in [-1, 1]^6), c / c0 in [0.3, 3]
+        and p / p0 in [0.5, 2]. Per-face variables are out of reach of a genetic algorithm.
+    optimise_pressure : bool
+        Keep the pressure fixed at ``pressure0`` when False.
+    free_rest : bool
+        Beyond the paper (adjoint only): also move every rest vertex (3N more variables, the
+        gradient comes from the same adjoint solve), regularised by ``problem.rest_smoothing``.
+        False keeps the paper's rest shape, the target scaled by r.
+    maxiter : int
+        Iterations (L-BFGS-B) or generations (GA).
+    tol : float
+        Relative objective tolerance (L-BFGS-B ``ftol``; GA population ``tol``).
+    callback : callable(iteration, best objective), optional
+
+    Returns
+    -------
+    MaterialiseResult
+    """
+    tau0 = np.asarray(thickness0, dtype=float).ravel()
+    if len(tau0) != len(problem.faces):
+        raise InputError(f"materialise: {len(tau0)} thickness values for {len(problem.faces)} faces")
+    if method == "adjoint":
+        M = sp.identity(len(tau0), format="csr")
+        return _lbfgsb(problem, M, tau0, strain0, pressure0, bounds=bounds, strain_bounds=strain_bounds,
+                       pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
+                       tol=tol, callback=callback, method="adjoint-free-rest" if free_rest else "adjoint",
+                       free_rest=free_rest)
+    if method == "ga":
+        return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
+                   fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,
+                   popsize=popsize, callback=callback)
+    raise InputError(f"materialise: method must be 'adjoint' or 'ga', got {method!r}")
+
+
+def optimise_grouped(
+    problem,
+    labels,
+    *,
+    group_thickness0,
+    strain0,
+    pressure0,
+    bounds=(0.12, 1.2),
+    optimise_pressure=True,
+    maxiter=200,
+    tol=1e-10,
+    strain_bounds=(0.002, 0.25),
+    pressure_bounds=None,
+    offset0=None,
+    free_rest=False,
+    callback=None,
+):
+    """Re-optimise k group thicknesses, r and p with the face-to-group assignment fixed.
+
+    Same objective and adjoint gradient as :func:`optimise`, chained through tau = G g with G the
+    (F, k) assignment matrix. The smoothing term is kept as it is (with a fixed assignment it only
+    weighs the contrast between neighbouring groups).
+
+    Parameters
+    ----------
+    problem : MaterialiseProblem
+    labels : array_like of int (F,)
+        Group of each face, 0..k-1.
+    group_thickness0 : array_like (k,)
+        Start relative thickness of each group.
+    strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest, callback
+        As in :func:`optimise`.
+    offset0 : array_like (N, 3), optional
+        Start rest offset (m) with ``free_rest`` (e.g. the ungrouped result's ``rest_offset``).
+
+    Returns
+    -------
+    MaterialiseResult
+        With ``labels`` and ``group_thickness`` (relative) set.
+    """
+    labels = np.asarray(labels, dtype=int).ravel()
+    g0 = np.asarray(group_thickness0, dtype=float).ravel()
+    if len(labels) != len(problem.faces):
+        raise InputError(f"materialise: {len(labels)} labels for {len(problem.faces)} faces")
+    if labels.min() < 0 or labels.max() >= len(g0):
+        raise InputError(f"materialise: labels must lie in 0..{len(g0) - 1}")
+    F = len(labels)
+    M = sp.csr_matrix((np.ones(F), (np.arange(F), labels)), shape=(F, len(g0)))
+    return _lbfgsb(problem, M, g0, strain0, pressure0, bounds=bounds, strain_bounds=strain_bounds,
+                   pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
+                   tol=tol, callback=callback, method="adjoint-grouped" + ("-free-rest" if free_rest else ""),
+                   labels=labels, free_rest=free_rest, offset0=offset0)

@@ -1,0 +1,408 @@
+"""Forward simulation of an inflated membrane: St. Venant-Kirchhoff triangles (C++ core).
+
+The membrane is discretised by linear (constant-strain) triangles in total Lagrangian form with
+an isotropic St. Venant-Kirchhoff plane-stress law, a thickness per face and a rest (unstressed)
+shape given by rest vertex positions. Units are SI: m, Pa, N, kg/m^3.
+
+Loads (each only computed when non-zero):
+
+* ``pressure`` (Pa): follower air pressure along the right-hand normal of ``triangles``. When
+  every vertex on the rim of the triangulated surface is fixed (or the surface is closed) it is
+  the potential ``-p V`` with ``V = sum x0 . (x1 x x2) / 6``, whose tangent is exact and
+  symmetric. With a free rim that potential is not the follower load, so each face then carries
+  the nodal forces ``p (x1 - x0) x (x2 - x0) / 6`` with their exact non-symmetric stiffness
+  (``pressure_model="auto"`` chooses; ``"volume"`` / ``"follower"`` force either).
+* ``area_load`` (N/m^2, e.g. concrete ``thickness * density * 9.81``): along -z per *current*
+  area, as in :func:`compas_pneuform.equilibrium.solve_equilibrium`; its exact stiffness is
+  non-symmetric (``-q/3 e_z (dA/dx)^T``). Such a load has no potential.
+* ``membrane_density`` (kg/m^3): the membrane's own weight, ``rho g t A0`` per face (rest area,
+  i.e. conserved mass), along -z.
+* ``point_loads`` (n, 3) N, dead loads.
+
+Solver: Newton-Raphson with the exact tangent, sparse LDL^T (Eigen ``SimplicialLDLT``, symbolic
+analysis once per model) and an Armijo line search on the total potential; with a
+non-conservative load (free-rim follower pressure, current-area load) the tangent is
+non-symmetric and Eigen ``SparseLU`` is used with the line search on the residual norm. A flat,
+stress-free start has a singular tangent: the factorised matrix is then ``K + mu E R``, with
+``R`` the geometric stiffness of a unit isotropic prestress; ``mu`` grows (to 1e-4, then x10)
+while the factor is not positive definite or the step fails, and shrinks x10 after each full
+step down to exactly 0, so the final iterations are pure Newton. When a load level does not
+converge within ``maxiter`` the solver steps the load automatically (halving the increment).
+
+Convergence: ``max |r_free| <= tol * max(max |f_int|, max |f_ext|)`` (relative); ``residual`` is
+the absolute max-norm of the free residual in N.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+from compas_pneuform.errors import ConvergenceError, InputError
+from compas_pneuform.fem import _membrane
+
+__all__ = ["MembraneModel", "MembraneResult", "simulate_membrane"]
+
+GRAVITY = 9.81
+
+
+class MembraneResult(NamedTuple):
+    """Result of a membrane simulation (SI units).
+
+    Attributes
+    ----------
+    vertices : (n, 3) ndarray
+        Deformed positions (the last accepted load step if not converged).
+    converged : bool
+    iterations : int
+        Newton iterations over all load steps (failed attempts included).
+    residual : float
+        Max-norm of the free residual (N) at the last iterate.
+    residual_history : list of float
+        Max-norm of the free residual at every Newton iterate, in order.
+    load_steps : int
+        Accepted load steps (1 when the full load converged at once).
+    stress : (f, 2) ndarray
+        Principal values of ``F S F^T / J`` per face (Pa): membrane force per current length
+        divided by the rest thickness (true Cauchy stress if the thickness were unchanged).
+    membrane_forces : (f, 2) ndarray
+        Principal membrane forces per face (N/m), ``stress * thickness``.
+    reactions : (n, 3) ndarray
+        Support forces at fixed dofs (N), zero at free dofs.
+    load_factor : float
+        Fraction of the load reached (1.0 when converged).
+    time_s : float
+        Wall time of the solve.
+    info : dict
+        Details: step iterations, load factors, factorisations, regularisation history, timings.
+    """
+
+    vertices: np.ndarray
+    converged: bool
+    iterations: int
+    residual: float
+    residual_history: list
+    load_steps: int
+    stress: np.ndarray
+    membrane_forces: np.ndarray
+    reactions: np.ndarray
+    load_factor: float
+    time_s: float
+    info: dict
+
+
+def _array(value, shape, name, dtype=float):
+    try:
+        a = np.array(value, dtype=dtype)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a numeric array of shape {shape}") from None
+    if a.ndim != len(shape) or any(s is not None and s != t for s, t in zip(shape, a.shape)):
+        raise InputError(f"{name} must have shape {shape}, got {a.shape}")
+    if dtype is float and not np.all(np.isfinite(a)):
+        bad = np.argwhere(~np.isfinite(a))[0]
+        raise InputError(f"{name} contains NaN or inf (at index {tuple(int(i) for i in bad)})")
+    return a
+
+
+class MembraneModel:
+    """Stateful membrane model: pattern and symbolic factorisation are built once and reused.
+
+    Parameters
+    ----------
+    rest_vertices : (n, 3) array
+        Rest (unstressed) positions, m.
+    triangles : (f, 3) int array
+        Triangles; their right-hand normal is the direction of positive pressure.
+    fixed : (k,) int array
+        Vertices fixed at prescribed positions (all three components).
+    E : float
+        Young's modulus, Pa.
+    nu : float
+        Poisson's ratio.
+    fixed_dofs : (n, 3) bool array, optional
+        Additional fixed components (e.g. symmetry planes), held at their start positions.
+    pressure_model : {"auto", "volume", "follower"}
+        How pressure is applied (see the module docstring). "auto" uses the volume potential
+        when every rim vertex is fully fixed, else the per-face follower load.
+
+    Examples
+    --------
+    A square membrane fixed at its corners and inflated by 100 Pa:
+
+    >>> import numpy as np
+    >>> rest = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 0]], float)
+    >>> tris = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]])
+    >>> model = MembraneModel(rest_vertices=rest, triangles=tris, fixed=[0, 1, 2, 3], E=1e6, nu=0.3)
+    >>> res = model.solve(thickness=1e-3, pressure=100.0)
+    >>> res.converged, bool(res.vertices[4, 2] > 0)
+    (True, True)
+    """
+
+    def __init__(self, *, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto"):
+        rest = _array(rest_vertices, (None, 3), "rest_vertices")
+        n = len(rest)
+        tris = _array(triangles, (None, 3), "triangles", dtype=np.int64)
+        if len(tris) == 0 or n == 0:
+            raise InputError("rest_vertices and triangles must not be empty")
+        bad = np.argwhere((tris < 0) | (tris >= n))
+        if len(bad):
+            i, j = bad[0]
+            raise InputError(f"triangles[{i}][{j}] = {tris[i, j]} is not a vertex index (0..{n - 1})")
+        fixed = np.atleast_1d(_array(fixed, (None,), "fixed", dtype=np.int64))
+        badf = fixed[(fixed < 0) | (fixed >= n)]
+        if len(badf):
+            raise InputError(f"fixed vertex {badf[0]} is out of range 0..{n - 1}")
+        if not (np.isfinite(E) and E > 0):
+            raise InputError(f"E must be a positive modulus in Pa, got {E}")
+        if not (np.isfinite(nu) and -1.0 < nu < 0.5):
+            raise InputError(f"nu must lie in (-1, 0.5), got {nu}")
+        if pressure_model not in ("auto", "volume", "follower"):
+            raise InputError(f"pressure_model must be 'auto', 'volume' or 'follower', got {pressure_model!r}")
+        mask = np.zeros((n, 3), dtype=bool)
+        mask[fixed] = True
+        if fixed_dofs is not None:
+            mask |= _array(fixed_dofs, (n, 3), "fixed_dofs", dtype=bool)
+        try:
+            self._core = _membrane.Model(rest, tris.astype(np.int32), mask, float(E), float(nu))
+        except ValueError as e:
+            raise InputError(str(e)) from None
+        self.rest_vertices = rest
+        self.triangles = tris
+        self.fixed = fixed
+        self.fixed_mask = mask
+        self.E = float(E)
+        self.nu = float(nu)
+        self.pressure_model = pressure_model
+        self.follower = pressure_model == "follower" or (pressure_model == "auto" and not self._core.rim_fixed)
+        self._last = None
+
+    @property
+    def num_vertices(self):
+        return len(self.rest_vertices)
+
+    def set_rest_vertices(self, rest_vertices):
+        """Replace the rest shape (m); keeps the sparsity pattern and symbolic factorisation."""
+        rest = _array(rest_vertices, (self.num_vertices, 3), "rest_vertices")
+        try:
+            self._core.set_rest(rest)
+        except ValueError as e:
+            raise InputError(str(e)) from None
+        self.rest_vertices = rest
+        self._last = None
+
+    # -- loads and states ---------------------------------------------------------------------
+    def _loads(self, thickness, pressure=0.0, area_load=0.0, membrane_density=0.0, point_loads=None, follower=None):
+        f = len(self.triangles)
+        t = np.broadcast_to(np.asarray(thickness, dtype=float), (f,)) if np.ndim(thickness) == 0 else thickness
+        t = _array(t, (f,), "thickness")
+        if np.any(t <= 0):
+            raise InputError(f"thickness of face {int(np.argmax(t <= 0))} must be positive (m)")
+        for name, v in (("pressure", pressure), ("area_load", area_load), ("membrane_density", membrane_density)):
+            if not np.isfinite(v):
+                raise InputError(f"{name} must be finite, got {v}")
+        if membrane_density < 0:
+            raise InputError(f"membrane_density must be >= 0 kg/m^3, got {membrane_density}")
+        pl = np.zeros((0, 3)) if point_loads is None else _array(point_loads, (self.num_vertices, 3), "point_loads")
+        return _membrane.Loads(
+            thickness=np.ascontiguousarray(t),
+            pressure=float(pressure),
+            area_load=float(area_load),
+            membrane_density=float(membrane_density),
+            gravity=GRAVITY,
+            point_loads=pl,
+            follower=self.follower if follower is None else follower,
+        )
+
+    def _x(self, x):
+        x = np.asarray(x, dtype=float)
+        if x.shape == (3 * self.num_vertices,):
+            x = x.reshape(-1, 3)
+        return _array(x, (self.num_vertices, 3), "x")
+
+    # -- simulation ---------------------------------------------------------------------------
+    def solve(
+        self,
+        *,
+        thickness,
+        pressure=0.0,
+        area_load=0.0,
+        membrane_density=0.0,
+        point_loads=None,
+        x0=None,
+        fixed_positions=None,
+        tol=1e-10,
+        maxiter=50,
+        load_stepping=True,
+        raise_on_failure=True,
+    ):
+        """Find the equilibrium of the membrane under the given loads.
+
+        Parameters
+        ----------
+        thickness : float or (f,) array
+            Membrane thickness per face, m.
+        pressure : float
+            Follower air pressure, Pa.
+        area_load : float
+            Load per current area along -z, N/m^2 (concrete layer).
+        membrane_density : float
+            Membrane density for its self-weight, kg/m^3.
+        point_loads : (n, 3) array, optional
+            Nodal dead loads, N.
+        x0 : (n, 3) array, optional
+            Start positions (default: the rest positions).
+        fixed_positions : (k, 3) array, optional
+            Positions of the ``fixed`` vertices (default: their rest positions); reached
+            together with the load when they differ from the start.
+        tol : float
+            Relative residual tolerance (see module docstring).
+        maxiter : int
+            Newton iterations per load step.
+        load_stepping : bool
+            Step the load automatically when a load level fails.
+        raise_on_failure : bool
+            Raise :class:`ConvergenceError` if not converged, else return ``converged=False``.
+
+        Returns
+        -------
+        MembraneResult
+        """
+        t0 = time.perf_counter()
+        loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads)
+        start = self.rest_vertices.copy() if x0 is None else _array(x0, (self.num_vertices, 3), "x0")
+        target = start.copy()
+        if fixed_positions is None:
+            target[self.fixed] = self.rest_vertices[self.fixed]
+        else:
+            target[self.fixed] = _array(fixed_positions, (len(self.fixed), 3), "fixed_positions")
+        if x0 is None:
+            start[self.fixed] = target[self.fixed]
+        x, info = self._core.solve(start, target, loads, tol=float(tol), maxiter=int(maxiter), load_stepping=bool(load_stepping))
+        # reactions from the physical (per-face follower) pressure load: at fixed rim vertices the
+        # gradient of -p V is not the pressure load, though it is at every free vertex
+        true_loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads, follower=True)
+        r = self._core.residual(x, true_loads).reshape(-1, 3)
+        reactions = np.where(self.fixed_mask, r, 0.0)
+        stress = self._core.principal_stress(x)
+        self._last = (x, loads) if info["converged"] else None
+        res = MembraneResult(
+            vertices=x,
+            converged=bool(info["converged"]),
+            iterations=int(info["iterations"]),
+            residual=float(info["residual"]),
+            residual_history=list(info["residual_history"]),
+            load_steps=int(info["load_steps"]),
+            stress=stress,
+            membrane_forces=stress * np.broadcast_to(np.asarray(thickness, float), (len(self.triangles),))[:, None],
+            reactions=reactions,
+            load_factor=float(info["load_factor"]),
+            time_s=time.perf_counter() - t0,
+            info=info,
+        )
+        if not res.converged and raise_on_failure:
+            raise ConvergenceError(
+                f"membrane Newton did not converge: reached load factor {res.load_factor:.4g} after "
+                f"{res.iterations} iterations, residual {res.residual:.3g} N",
+                iterations=res.iterations,
+                residual=res.residual,
+            )
+        return res
+
+    # -- derivatives --------------------------------------------------------------------------
+    def energy(self, x, **loads):
+        """Total potential (J) at positions ``x`` (n, 3); loads as in :meth:`solve`.
+
+        Raises InputError for loads without a potential (area load per current area, follower
+        pressure on a free rim).
+        """
+        L = self._loads(**loads)
+        if not L.conservative:
+            raise InputError("energy: the area load (per current area) and the free-rim follower pressure have no potential")
+        return self._core.energy(self._x(x), L)
+
+    def gradient(self, x, **loads):
+        """Residual ``f_int - f_ext`` (3n,), N: the gradient of the potential when it exists.
+
+        At fixed rim dofs under the volume pressure model this is the gradient of ``-p V``, not
+        the support reaction (see ``MembraneResult.reactions``); at free dofs both agree.
+        """
+        return self._core.residual(self._x(x), self._loads(**loads))
+
+    def hessian(self, x, **loads):
+        """Exact tangent d(gradient)/dx as scipy CSR (3n, 3n), N/m (non-symmetric for non-conservative loads)."""
+        r, c, v = self._core.tangent(self._x(x), self._loads(**loads))
+        m = 3 * self.num_vertices
+        return sp.csr_matrix((v, (r, c)), shape=(m, m))
+
+    def sensitivities(self, x, **loads):
+        """Derivatives of the residual (3n,) at state ``x`` with respect to the parameters.
+
+        Returns
+        -------
+        dict
+            ``"thickness"``: (3n, f) CSR; ``"pressure"``: (3n,); ``"area_load"``: (3n,);
+            ``"rest_vertices"``: (3n, 3n) CSR (columns: flattened rest coordinates);
+            ``"rest_scale"``: (3n,), derivative w.r.t. r for rest vertices ``r * rest_vertices``
+            (scaling about the origin) at r = 1.
+        """
+        x = self._x(x)
+        L = self._loads(**loads)
+        m, f = 3 * self.num_vertices, len(self.triangles)
+        r, c, v = self._core.sens_thickness(x, L)
+        dt = sp.csr_matrix((v, (r, c)), shape=(m, f))
+        r, c, v = self._core.sens_rest(x, L)
+        dX = sp.csr_matrix((v, (r, c)), shape=(m, m))
+        return {
+            "thickness": dt,
+            "pressure": self._core.sens_pressure(x, L),
+            "area_load": self._core.sens_area_load(x),
+            "rest_vertices": dX,
+            "rest_scale": dX @ self.rest_vertices.ravel(),
+        }
+
+    def adjoint(self, rhs):
+        """Solve ``K^T lam = rhs`` on the free dofs with the tangent of the last converged solve.
+
+        Parameters
+        ----------
+        rhs : (3n,) or (n, 3) array
+
+        Returns
+        -------
+        (n, 3) ndarray
+            ``lam``, zero at fixed dofs.
+        """
+        if self._last is None:
+            raise InputError("adjoint: no converged solve on this model yet")
+        b = np.asarray(rhs, dtype=float).reshape(-1)
+        if b.shape != (3 * self.num_vertices,) or not np.all(np.isfinite(b)):
+            raise InputError(f"adjoint: rhs must be finite with {3 * self.num_vertices} entries")
+        return self._core.adjoint(b).reshape(-1, 3)
+
+
+def simulate_membrane(*, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto", **solve_kwargs):
+    """One-shot twin of :class:`MembraneModel` ``.solve``: build the model and solve once.
+
+    Parameters are those of :class:`MembraneModel` and :meth:`MembraneModel.solve`.
+
+    Returns
+    -------
+    MembraneResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rest = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 0]], float)
+    >>> tris = [[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]]
+    >>> res = simulate_membrane(rest_vertices=rest, triangles=tris, fixed=[0, 1, 2, 3], E=1e6, nu=0.3,
+    ...                         thickness=1e-3, pressure=100.0)
+    >>> res.converged, res.load_steps
+    (True, 1)
+    """
+    model = MembraneModel(
+        rest_vertices=rest_vertices, triangles=triangles, fixed=fixed, E=E, nu=nu, fixed_dofs=fixed_dofs, pressure_model=pressure_model
+    )
+    return model.solve(**solve_kwargs)

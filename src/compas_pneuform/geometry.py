@@ -1,0 +1,161 @@
+"""Closest points on a triangulated surface (vectorised, exact at faces, edges and vertices).
+
+A KD-tree over the triangle centroids gives candidate triangles; every candidate is projected
+exactly (Ericson's region test, *Real-Time Collision Detection*, 5.1.5). The search is exact: a
+point keeps asking for more candidates until the k-th nearest centroid is farther than the best
+distance found plus the largest centroid-to-vertex radius, so no closer triangle can be missed.
+"""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import InputError
+
+__all__ = ["closest_points", "TriangleSurface", "closest_point_triangles"]
+
+
+def closest_point_triangles(p, a, b, c):
+    """Closest points on triangles ``(a, b, c)`` to points ``p`` (all (k, 3), row-wise).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a, b, c = np.array([[0.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]])
+    >>> closest_point_triangles(np.array([[0.2, 0.2, 1.0]]), a, b, c)
+    array([[0.2, 0.2, 0. ]])
+    >>> closest_point_triangles(np.array([[2.0, 2.0, 0.0]]), a, b, c)
+    array([[0.5, 0.5, 0. ]])
+    """
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp = p - b
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    cp = p - c
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    # interior (default): barycentric (1 - v - w, v, w)
+    denom = va + vb + vc
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = vb / denom
+        w = vc / denom
+    out = a + v[:, None] * ab + w[:, None] * ac
+    done = np.zeros(len(p), bool)
+
+    def put(mask, val):
+        m = mask & ~done
+        out[m] = val[m] if val.ndim == 2 else val
+        done[m] = True
+
+    def safe_div(x, y):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(y != 0, x / np.where(y != 0, y, 1), 0.0)
+        return np.clip(r, 0.0, 1.0)[:, None]
+
+    put((d1 <= 0) & (d2 <= 0), a)  # vertex a
+    put((d3 >= 0) & (d4 <= d3), b)  # vertex b
+    put((d6 >= 0) & (d5 <= d6), c)  # vertex c
+    put((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + safe_div(d1, d1 - d3) * ab)  # edge ab
+    put((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + safe_div(d2, d2 - d6) * ac)  # edge ac
+    put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + safe_div(d4 - d3, (d4 - d3) + (d5 - d6)) * (c - b))
+    bad = ~done & ~np.isfinite(out).all(axis=1)  # degenerate triangle: fall back to vertex a
+    out[bad] = a[bad]
+    return out
+
+
+class TriangleSurface:
+    """A triangulated surface prepared for repeated closest-point queries (KD-tree built once).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+    triangles : (f, 3) int
+
+    Examples
+    --------
+    >>> s = TriangleSurface([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    >>> s.closest([[1.0, 1.0, 2.0]])[1].round(4)
+    array([2.1213])
+    """
+
+    def __init__(self, vertices, triangles):
+        v = np.asarray(vertices, dtype=float)
+        t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        if v.ndim != 2 or v.shape[1] != 3 or not np.isfinite(v).all():
+            raise InputError("target vertices must be a finite (n, 3) array")
+        if len(t) == 0:
+            raise InputError("the target surface has no triangles")
+        if t.min() < 0 or t.max() >= len(v):
+            raise InputError(f"a target triangle refers to a vertex outside 0..{len(v) - 1}")
+        self.a, self.b, self.c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+        centroids = (self.a + self.b + self.c) / 3.0
+        nrm = np.cross(self.b - self.a, self.c - self.a)
+        ln = np.linalg.norm(nrm, axis=1, keepdims=True)
+        self.normals = np.divide(nrm, ln, out=np.zeros_like(nrm), where=ln > 0)
+        self.radius = float(np.sqrt(max(((self.a - centroids) ** 2).sum(1).max(),
+                                        ((self.b - centroids) ** 2).sum(1).max(),
+                                        ((self.c - centroids) ** 2).sum(1).max())))
+        self.tree = cKDTree(centroids)
+        self.nt = len(t)
+
+    def closest(self, points, k=8):
+        """Closest points (m, 3), distances (m,) and triangle indices (m,) for points (m, 3)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        m = len(p)
+        best = np.empty((m, 3))
+        dist = np.full(m, np.inf)
+        face = np.zeros(m, dtype=np.int64)
+        todo = np.arange(m)
+        k = min(k, self.nt)
+        while len(todo):
+            dk, ik = self.tree.query(p[todo], k=k)
+            dk, ik = dk.reshape(len(todo), -1), ik.reshape(len(todo), -1)
+            pp = np.repeat(p[todo], ik.shape[1], axis=0)
+            fi = ik.ravel()
+            cp = closest_point_triangles(pp, self.a[fi], self.b[fi], self.c[fi])
+            d = np.linalg.norm(cp - pp, axis=1).reshape(len(todo), -1)
+            j = np.argmin(d, axis=1)
+            rows = np.arange(len(todo))
+            dbest = d[rows, j]
+            better = dbest < dist[todo]
+            sel = todo[better]
+            dist[sel] = dbest[better]
+            best[sel] = cp.reshape(len(todo), -1, 3)[rows, j][better]
+            face[sel] = ik[rows, j][better]
+            if k >= self.nt:
+                break
+            # exact stop rule: no unseen centroid is within dist + radius
+            ok = dk[:, -1] > dist[todo] + self.radius
+            todo = todo[~ok]
+            k = min(4 * k, self.nt)
+        return best, dist, face
+
+
+def closest_points(points, vertices, triangles):
+    """Closest points on a triangulated surface.
+
+    Parameters
+    ----------
+    points : (k, 3) float
+    vertices : (n, 3) float
+        Vertices of the surface (m).
+    triangles : (f, 3) int
+
+    Returns
+    -------
+    closest : (k, 3) float
+    distance : (k,) float
+    face_index : (k,) int
+
+    Examples
+    --------
+    >>> c, d, f = closest_points([[0.25, 0.25, 1.0], [-1.0, 0.5, 0.0]],
+    ...                          [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]])
+    >>> c
+    array([[0.25, 0.25, 0.  ],
+           [0.  , 0.5 , 0.  ]])
+    >>> d
+    array([1., 1.])
+    """
+    return TriangleSurface(vertices, triangles).closest(points)

@@ -1,0 +1,152 @@
+"""PNG figures in the manner of the paper's figures 3-6 (axonometric views). SI units.
+
+Every function draws with a private :class:`matplotlib.figure.Figure` on the Agg canvas (no
+pyplot state, no display needed) and writes the PNG atomically; each returns the path written.
+"""
+
+import io as _io
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
+from matplotlib.figure import Figure
+from mpl_toolkits.mplot3d.art3d import Line3DCollection
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+from compas_pneuform.io import write_bytes_atomic
+
+__all__ = ["plot_forcedensities", "plot_thickness", "plot_deviation"]
+
+
+def _axes(vertices, title):
+    fig = Figure(figsize=(7.0, 5.0), dpi=150)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(projection="3d")
+    V = np.asarray(vertices, dtype=float)
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    mid, half = (lo + hi) / 2, (hi - lo).max() / 2
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(lo[2], lo[2] + 2 * half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=30, azim=-60)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(title)
+    return fig, ax
+
+
+def _save(fig, path, inputs=()):
+    buf = _io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png")
+    write_bytes_atomic(buf.getvalue(), path, inputs=inputs)
+    return str(path)
+
+
+def _faces(vertices, faces, values, ax, cmap, norm):
+    V = np.asarray(vertices, dtype=float)
+    polys = [V[list(f)] for f in faces]
+    colours = ScalarMappable(norm=norm, cmap=cmap).to_rgba(np.asarray(values, dtype=float))
+    ax.add_collection3d(Poly3DCollection(polys, facecolors=colours, edgecolors=(0, 0, 0, 0.25), linewidths=0.2))
+
+
+def plot_forcedensities(path, *, vertices, edges, forcedensities, fixed=(), reactions=None, title=None):
+    """Fitted network: edges coloured and sized by force density (N/m), reactions in green.
+
+    Parameters
+    ----------
+    path : str
+        PNG to write.
+    vertices : array_like (n, 3)
+        Equilibrium vertices (m).
+    edges : array_like of int (m, 2)
+    forcedensities : array_like (m,)
+        Force densities q (N/m).
+    fixed : array_like of int
+        Supports, drawn as black dots.
+    reactions : array_like (n, 3), optional
+        Support reactions (N), drawn as green lines scaled to 10 % of the model size at the largest.
+
+    Returns
+    -------
+    str
+    """
+    V = np.asarray(vertices, dtype=float)
+    E = np.asarray(edges, dtype=int)
+    q = np.asarray(forcedensities, dtype=float)
+    fig, ax = _axes(V, title or "Fitted force densities")
+    norm = Normalize(q.min(), q.max() if q.max() > q.min() else q.min() + 1.0)
+    sm = ScalarMappable(norm=norm, cmap="Reds")
+    width = 0.4 + 2.0 * norm(q)
+    ax.add_collection3d(Line3DCollection(V[E], colors=sm.to_rgba(q), linewidths=width))
+    fixed = np.asarray(fixed, dtype=int)
+    if fixed.size:
+        ax.scatter(*V[fixed].T, s=3, c="k")
+    if reactions is not None:
+        R = np.asarray(reactions, dtype=float)[fixed] if fixed.size else np.zeros((0, 3))
+        rmax = np.linalg.norm(R, axis=1).max() if len(R) else 0.0
+        if rmax > 0:
+            scale = 0.1 * np.ptp(V, axis=0).max() / rmax
+            ends = V[fixed] - scale * R  # the reaction the support exerts on the network, drawn into it
+            ax.add_collection3d(Line3DCollection(np.stack([V[fixed], ends], axis=1), colors="g", linewidths=0.8))
+    fig.colorbar(sm, ax=ax, shrink=0.6, label="force density q (N/m)")
+    return _save(fig, path)
+
+
+def plot_thickness(path, *, vertices, faces, thickness, bounds=None, title=None):
+    """Membrane faces coloured by relative thickness t / t0.
+
+    Parameters
+    ----------
+    path : str
+    vertices : array_like (n, 3)
+        Positions to draw (m), e.g. the inflated membrane.
+    faces : sequence of sequences of int
+    thickness : array_like (F,)
+        Relative thickness per face.
+    bounds : (float, float), optional
+        Colour range (default the thickness bounds of the data).
+
+    Returns
+    -------
+    str
+    """
+    t = np.asarray(thickness, dtype=float)
+    lo, hi = bounds if bounds is not None else (t.min(), t.max())
+    fig, ax = _axes(vertices, title or "Optimised membrane thickness")
+    norm = Normalize(lo, hi if hi > lo else lo + 1.0)
+    _faces(vertices, faces, t, ax, "viridis", norm)
+    fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=ax, shrink=0.6, label="thickness / standard membrane")
+    return _save(fig, path)
+
+
+def plot_deviation(path, *, vertices, faces, deviation, span=None, title=None):
+    """Membrane faces coloured by the mean deviation of their vertices from the target.
+
+    Parameters
+    ----------
+    path : str
+    vertices : array_like (n, 3)
+        Inflated positions (m).
+    faces : sequence of sequences of int
+    deviation : array_like (n,)
+        Distance of each vertex to the target surface (m).
+    span : float, optional
+        Largest span (m); with it the colour bar is in percent of the span.
+
+    Returns
+    -------
+    str
+    """
+    d = np.asarray(deviation, dtype=float)
+    per_face = np.array([d[list(f)].mean() for f in faces])
+    unit, label = (100.0 / span, "deviation (% of span)") if span else (1.0, "deviation (m)")
+    fig, ax = _axes(vertices, title or "Deviation from the target (max {:.3g} {})".format(
+        d.max() * unit, "% of span" if span else "m"))
+    norm = Normalize(0.0, max(d.max() * unit, 1e-12))
+    _faces(vertices, faces, per_face * unit, ax, "magma_r", norm)
+    fig.colorbar(ScalarMappable(norm=norm, cmap="magma_r"), ax=ax, shrink=0.6, label=label)
+    return _save(fig, path)

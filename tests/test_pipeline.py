@@ -1,0 +1,116 @@
+"""The whole pipeline on a small pillow: report contract, files, and an independent re-simulation."""
+
+import json
+import os
+
+import meshio
+import numpy as np
+import pytest
+from compas.datastructures import Mesh
+
+from compas_pneuform import api
+from compas_pneuform import cli
+from compas_pneuform.errors import SceneError
+from compas_pneuform.pipeline import run
+from compas_pneuform.scene import Scene
+
+
+def pillow_scene(n=5, L=4.0, h=0.8, **kw):
+    V = [[i * L / n, j * L / n, h * (1 - (2 * i / n - 1) ** 2) * (1 - (2 * j / n - 1) ** 2)]
+         for j in range(n + 1) for i in range(n + 1)]
+    idx = lambda i, j: j * (n + 1) + i  # noqa: E731
+    F = [[idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)] for j in range(n) for i in range(n)]
+    mesh = Mesh.from_vertices_and_faces(V, F)
+    effects = [{"type": "pressure", "pressure": 800.0}, {"type": "concrete", "thickness": 0.02, "density": 1600.0}]
+    settings = {"materialise": {"maxiter": 60, "grouped_maxiter": 30}}
+    settings["materialise"].update(kw)
+    return Scene(target=mesh, supports="boundary", effects=effects,
+                 material={"E": 5e7, "nu": 0.38, "thickness": 2e-3}, materials=2, settings=settings)
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    report = run(pillow_scene(), str(out))
+    return out, report
+
+
+def test_report_contract(result):
+    out, report = result
+    on_disk = json.load(open(out / "report.json"))
+    for section in ("fit", "materialise", "grouped"):
+        for key in ("converged", "max_deviation", "span", "max_deviation_ratio"):
+            assert key in on_disk[section], (section, key)
+        assert on_disk[section]["max_deviation_ratio"] == pytest.approx(
+            on_disk[section]["max_deviation"] / on_disk[section]["span"])
+    for section in ("materialise", "grouped"):
+        for key in ("thickness_min", "thickness_max", "pressure", "r"):
+            assert key in on_disk[section]
+        assert 0.12 - 1e-12 <= on_disk[section]["thickness_min"] <= on_disk[section]["thickness_max"] <= 1.2 + 1e-12
+        assert 0 < on_disk[section]["r"] < 1
+    g = on_disk["grouped"]
+    assert g["materials"] == 2 and len(g["group_thickness"]) == 2
+    assert on_disk["materialise"]["converged"] and on_disk["grouped"]["converged"]
+    # the optimiser improves on the initial materialisation
+    assert on_disk["materialise"]["max_deviation"] < on_disk["initial"]["max_deviation"]
+
+
+def test_grouped_membrane_inflates_to_the_reported_shape(result):
+    """Independent check: simulate the written rest membrane with api.simulate (its own triangulation
+    and mesh handling) and compare with the written inflated shape and the reported deviation."""
+    out, report = result
+    rest = Mesh.from_json(str(out / "grouped_rest.json"))
+    inflated = Mesh.from_json(str(out / "grouped_inflated.json"))
+    thickness = [rest.face_attribute(f, "thickness") for f in rest.faces()]
+    groups = {rest.face_attribute(f, "group") for f in rest.faces()}
+    assert len(groups) == 2 and len(set(np.round(thickness, 12))) == 2
+    scene = pillow_scene()
+    sim = Scene(membrane=rest, thickness=thickness, supports="mesh", effects=scene.effects, material=scene.material)
+    deformed, rep = api.simulate(sim)
+    assert rep["converged"]
+    X = np.array([deformed.vertex_coordinates(k) for k in deformed.vertices()])
+    Y = np.array([inflated.vertex_coordinates(k) for k in inflated.vertices()])
+    assert np.abs(X - Y).max() < 1e-6
+    # the reported pressure is the one simulated; the reported deviation is the distance of the
+    # target vertices of that shape to the target surface
+    assert report["grouped"]["pressure"] == pytest.approx(inflated.attributes["pressure"])
+    dev = [inflated.vertex_attribute(k, "deviation") for k in inflated.vertices() if inflated.vertex_attribute(k, "target_key") is not None]
+    assert max(dev) == pytest.approx(report["grouped"]["max_deviation"], rel=1e-9)
+
+
+def test_vtu_and_figures(result):
+    out, report = result
+    m = meshio.read(str(out / "grouped.vtu"))
+    tri = m.cells_dict["triangle"]
+    assert m.cell_data_dict["thickness"]["triangle"].shape == (len(tri),)
+    assert set(np.round(m.cell_data_dict["thickness"]["triangle"], 12)) == set(np.round(report["grouped"]["group_thickness"], 12))
+    assert m.point_data["deviation"].shape == (len(m.points),)
+    for name in ("fig_forcedensities", "fig_thickness", "fig_grouped", "fig_deviation"):
+        with open(out / (name + ".png"), "rb") as f:
+            assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cables(result):
+    out, report = result
+    data = json.load(open(out / "cables.json"))
+    fitted = Mesh.from_json(str(out / "fit.json"))
+    assert len(data["cables"]) == fitted.number_of_edges()
+    EA = report["cables"]["EA"]
+    for c in data["cables"]:
+        assert c["rest_length"] * (1 + c["force"] / EA) == pytest.approx(c["length"], rel=1e-12)
+        assert fitted.edge_attribute(tuple(c["edge"]), "force") == pytest.approx(c["force"])
+
+
+def test_unknown_setting_is_named(tmp_path):
+    with pytest.raises(SceneError, match="settings.materialise.colour"):
+        run(pillow_scene(colour=1), str(tmp_path))
+
+
+def test_cli_run(tmp_path, capsys):
+    scene = pillow_scene(n=4)
+    path = tmp_path / "pillow.scene.json"
+    scene.to_json(str(path))
+    code = cli.main(["run", str(path), "-o", str(tmp_path / "out")])
+    assert code == 0
+    assert "grouped" in capsys.readouterr().out
+    assert os.path.exists(tmp_path / "out" / "report.json")
