@@ -5,13 +5,19 @@ total for a solve from the flat, stress-free disc, and a re-solve near the solut
 pressure from the converged state). When KratosMultiphysics and its
 StructuralMechanicsApplication are importable, Kratos' MembraneElement3D3N (with
 SurfaceLoadCondition3D3N pressure and a Newton-Raphson strategy) runs on the same meshes in the
-same run and the ratios are printed.
+same run (in a subprocess, so that its OpenMP threads do not load our timings) and the ratios
+are printed.
 
 Usage: python benchmarks/bench_membrane.py [--sizes 13 41 91] [--kratos-limit 300]
 (sizes are numbers of rings; 6 r^2 triangles).
 """
 
 import argparse
+import importlib.util
+import json
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -123,21 +129,32 @@ def run_kratos(V, T, rim, p, maxiter=100):
     return dict(time=elapsed, iterations=its, w0=w0, converged=its < maxiter)
 
 
+def kratos_subprocess(rings, p):
+    """Run Kratos in its own process: its OpenMP threads would otherwise slow our solver."""
+    out = subprocess.run(
+        [sys.executable, __file__, "--kratos-worker", str(rings)], capture_output=True, text=True, check=True
+    ).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[13, 41, 91], help="rings of the disc meshes")
     ap.add_argument("--kratos-limit", type=float, default=300.0, help="skip Kratos on larger meshes once a run took longer (s)")
     ap.add_argument("--no-kratos", action="store_true")
+    ap.add_argument("--kratos-worker", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    try:
-        if args.no_kratos:
-            raise ImportError
-        import KratosMultiphysics  # noqa: F401
-        import KratosMultiphysics.StructuralMechanicsApplication  # noqa: F401
-
-        have_kratos = True
-    except ImportError:
-        have_kratos = False
+    if args.kratos_worker:
+        V, T, rim = disc(A, args.kratos_worker)
+        print(json.dumps(run_kratos(V, T, rim, LOAD * E * H / A)))
+        return
+    # availability only: importing Kratos here would start its OpenMP threads in our process
+    spec = importlib.util.find_spec("KratosMultiphysics")
+    have_kratos = (
+        not args.no_kratos
+        and spec is not None
+        and any(os.path.isdir(os.path.join(d, "StructuralMechanicsApplication")) for d in spec.submodule_search_locations)
+    )
     p = LOAD * E * H / A
     w_exact = K_HENCKY * A * LOAD ** (1 / 3)
     head = (
@@ -155,14 +172,14 @@ def main():
         line = (
             f"{len(T):>9} {o['setup']:>7.3f} {o['assembly']:>8.3f} {o['factorization']:>7.3f} {o['factorizations']:>5} "
             f"{o['iterations']:>6} {o['total']:>7.3f} {o['near_iterations']:>7} {o['near_time']:>7.3f} "
-            f"{o['w0'] / w_exact - 1:>+7.2%}"
+            f"{o['w0'] / w_exact - 1:>+7.2%}" + ("" if o["converged"] else " (not converged)")
         )
         if have_kratos:
             if kratos_time > args.kratos_limit:
                 line += " | (skipped: previous Kratos run over --kratos-limit)"
             else:
                 try:
-                    kr = run_kratos(V, T, rim, p)
+                    kr = kratos_subprocess(rings, p)
                     kratos_time = kr["time"]
                     flag = "" if kr["converged"] else " (not converged)"
                     line += (
@@ -173,7 +190,7 @@ def main():
                     line += f" | Kratos failed: {type(exc).__name__}: {exc}"
         print(line, flush=True)
     if not have_kratos:
-        print("(KratosMultiphysics + KratosStructuralMechanicsApplication not importable: no comparison)")
+        print("(no Kratos comparison: --no-kratos, or KratosMultiphysics + KratosStructuralMechanicsApplication not installed)")
 
 
 if __name__ == "__main__":

@@ -53,8 +53,9 @@ void svk_principal(const RestMetric<double>& m, const double x[3][3], double c, 
   double M21 = S[1] * g11 + S[2] * g12, M22 = S[1] * g12 + S[2] * g22;
   double detg = g11 * g22 - g12 * g12;
   double J = std::sqrt(std::max(detg, 0.0)) / (2.0 * m.A0);
-  double tr = M11 + M22, det = M11 * M22 - M12 * M21;
-  double disc = std::sqrt(std::max(0.25 * tr * tr - det, 0.0));
+  // eigenvalues (tr/2 +- disc); this form of disc avoids cancellation for equal eigenvalues
+  double tr = M11 + M22, h = 0.5 * (M11 - M22);
+  double disc = std::sqrt(std::max(h * h + M12 * M21, 0.0));
   double inv = J > 0 ? 1.0 / J : 0.0;
   out[0] = (0.5 * tr + disc) * inv;
   out[1] = (0.5 * tr - disc) * inv;

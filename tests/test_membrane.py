@@ -143,3 +143,15 @@ def test_bad_input_names_the_problem():
     degenerate[T[0, 1]] = degenerate[T[0, 0]]
     with pytest.raises(InputError, match="degenerate"):
         MembraneModel(rest_vertices=degenerate, triangles=T, fixed=rim, E=E, nu=0.3)
+
+
+def test_prescribed_rim_on_a_smaller_rest_disc_gives_uniform_equibiaxial_stress():
+    # rest disc r * a, rim held at radius a: uniform stretch lam = 1/r, S = E (lam^2 - 1) / (2 (1 - nu))
+    nu, r = 0.38, 0.9
+    V, T, rim = disc(1.0, 6)
+    model = MembraneModel(rest_vertices=r * V, triangles=T, fixed=rim, E=E, nu=nu)
+    res = model.solve(thickness=T0, fixed_positions=V[rim])
+    lam = 1 / r
+    assert res.converged
+    assert np.allclose(res.vertices, V, atol=1e-9)
+    assert np.allclose(res.stress, E * (lam**2 - 1) / (2 * (1 - nu)), rtol=1e-9)

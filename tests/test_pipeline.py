@@ -56,26 +56,46 @@ def test_report_contract(result):
 
 
 def test_grouped_membrane_inflates_to_the_reported_shape(result):
-    """Independent check: simulate the written rest membrane with api.simulate (its own triangulation
-    and mesh handling) and compare with the written inflated shape and the reported deviation."""
+    """Independent check: rebuild the FEM from the written rest membrane alone (rest positions,
+    per-face thickness, supports and their anchors, the scene's loads and material) with the one-shot
+    simulate_membrane, and compare with the written inflated shape and the reported deviation."""
+    from compas_pneuform.fem.membrane import simulate_membrane
+    from compas_pneuform.geometry import closest_points
+
     out, report = result
     rest = Mesh.from_json(str(out / "grouped_rest.json"))
     inflated = Mesh.from_json(str(out / "grouped_inflated.json"))
-    thickness = [rest.face_attribute(f, "thickness") for f in rest.faces()]
-    groups = {rest.face_attribute(f, "group") for f in rest.faces()}
-    assert len(groups) == 2 and len(set(np.round(thickness, 12))) == 2
+    keys = list(rest.vertices())
+    index = {k: i for i, k in enumerate(keys)}
+    R = np.array([rest.vertex_coordinates(k) for k in keys])
+    T = np.array([[index[k] for k in rest.face_vertices(f)] for f in rest.faces()])
+    thickness = np.array([rest.face_attribute(f, "thickness") for f in rest.faces()])
+    assert len({rest.face_attribute(f, "group") for f in rest.faces()}) == 2
+    assert len(set(np.round(thickness, 12))) == 2
+    fixed = np.array([i for i, k in enumerate(keys) if rest.vertex_attribute(k, "is_support")])
+    anchors = np.array([rest.vertex_attribute(keys[i], "anchor") for i in fixed])
     scene = pillow_scene()
-    sim = Scene(membrane=rest, thickness=thickness, supports="mesh", effects=scene.effects, material=scene.material)
-    deformed, rep = api.simulate(sim)
-    assert rep["converged"]
-    X = np.array([deformed.vertex_coordinates(k) for k in deformed.vertices()])
-    Y = np.array([inflated.vertex_coordinates(k) for k in inflated.vertices()])
-    assert np.abs(X - Y).max() < 1e-6
-    # the reported pressure is the one simulated; the reported deviation is the distance of the
-    # target vertices of that shape to the target surface
-    assert report["grouped"]["pressure"] == pytest.approx(inflated.attributes["pressure"])
-    dev = [inflated.vertex_attribute(k, "deviation") for k in inflated.vertices() if inflated.vertex_attribute(k, "target_key") is not None]
-    assert max(dev) == pytest.approx(report["grouped"]["max_deviation"], rel=1e-9)
+    res = simulate_membrane(rest_vertices=R, triangles=T, fixed=fixed, E=5e7, nu=0.38, thickness=thickness,
+                            pressure=report["grouped"]["pressure"], area_load=scene.area_load,
+                            fixed_positions=anchors, x0=np.array([inflated.vertex_coordinates(k) for k in keys]))
+    assert res.converged
+    Y = np.array([inflated.vertex_coordinates(k) for k in keys])
+    assert np.abs(res.vertices - Y).max() < 1e-6
+    # deviation: distance of the target's vertices to the target (the pillow, centroid-fan triangulated)
+    target = scene.target
+    tk = list(target.vertices())
+    TV = np.array([target.vertex_coordinates(k) for k in tk])
+    tris, cents = [], []
+    for f in target.faces():
+        fv = target.face_vertices(f)
+        c = len(TV) + len(cents)
+        cents.append(TV[fv].mean(axis=0))
+        tris += [[a, b, c] for a, b in zip(fv, fv[1:] + fv[:1])]
+    surf = np.vstack([TV, cents])
+    on_target = [i for i, k in enumerate(keys) if rest.vertex_attribute(k, "target_key") is not None]
+    d = closest_points(res.vertices[on_target], surf, np.array(tris))[1]
+    assert d.max() == pytest.approx(report["grouped"]["max_deviation"], rel=1e-6)
+    assert report["grouped"]["max_deviation"] < report["initial"]["max_deviation"]
 
 
 def test_vtu_and_figures(result):

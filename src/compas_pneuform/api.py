@@ -14,12 +14,17 @@ from compas.datastructures import Mesh
 from scipy.spatial import ConvexHull
 from scipy.spatial import QhullError
 
+from .errors import ConvergenceError
 from .errors import PneuformError
 from .errors import SceneError
 from .scene import GRAVITY
 from .scene import Scene
 
 __all__ = ["fit", "simulate", "mesh_arrays", "triangulate", "span"]
+
+#: A fit counts as converged only if a fresh equilibrium solve of its q reproduces its state to this
+#: fraction of the span (or of 1 m for small structures).
+MISMATCH_TOL = 1e-6
 
 
 # ---------------------------------------------------------------------------
@@ -99,6 +104,10 @@ def span(points):
     return float(d.max())
 
 
+#: Below this triangle quality (2 area / longest edge^2) a failed FEM solve names the worst sliver.
+SLIVER_HINT = 1e-2
+
+
 def _one_line(error):
     return " ".join(str(error).split()) or type(error).__name__
 
@@ -119,10 +128,37 @@ def _settings(scene, section, functions, reserved):
         params = inspect.signature(function).parameters.values()
         allowed |= {p.name for p in params if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL) and p.name != "self"}
     allowed -= set(reserved)
-    for key in settings:
+    defaults = {}
+    for function in functions:
+        for p in inspect.signature(function).parameters.values():
+            if p.default is not inspect.Parameter.empty and p.default is not None:
+                defaults.setdefault(p.name, p.default)
+    for key, value in settings.items():
         if key not in allowed:
             raise SceneError("settings.{}.{}: unknown setting (known: {})".format(section, key, ", ".join(sorted(allowed))))
+        _check_setting("settings.{}.{}".format(section, key), value, defaults.get(key))
     return settings
+
+
+def _check_setting(name, value, default):
+    """A setting must have the kind of its default (number, flag, text or list); numbers finite."""
+    if default is None or value is None and default is None:
+        return
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, (int, float)):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+        if ok and isinstance(default, int) and not isinstance(default, bool):
+            ok = float(value).is_integer() and value >= 0
+    elif isinstance(default, str):
+        ok = isinstance(value, str)
+    elif isinstance(default, (tuple, list)):
+        ok = isinstance(value, (tuple, list)) and len(value) == len(default) and all(
+            v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)) for v in value)
+    else:
+        ok = True
+    if not ok:
+        raise SceneError("{}: expected a value like {!r}, got {!r}".format(name, default, value))
 
 
 def _area_load(scene):
@@ -175,9 +211,15 @@ def fit(scene, *, progress=False):
     supports = [index[k] for k in scene.fixed_keys(target)]
     loose = sorted(set(range(len(keys))) - {i for face in faces for i in face})  # on no loaded face
     fixed = np.array(sorted(set(supports) | set(loose)), dtype=int)
+    if len(fixed) == len(keys):
+        raise SceneError("supports: every vertex of the target is supported, nothing to fit; support fewer vertices "
+                         "or refine the mesh")
     triangles, _ = triangulate(vertices, faces)
     from .equilibrium import solve_equilibrium
     from .fitting import fit_forcedensities
+    from .validation import check_pressure_side
+
+    check_pressure_side(vertices, faces, scene.pressure, source="target")
 
     reserved = ("vertices", "edges", "fixed", "faces", "target_vertices", "target_triangles", "pressure", "area_load",
                 "point_loads", "progress")
@@ -209,8 +251,17 @@ def fit(scene, *, progress=False):
     except PneuformError as e:  # path dependent near the pressure ceiling: report, keep the fit's own state
         check = None
         check_error = _one_line(e)
+    warnings = []
+    if check is None:
+        warnings.append("the fitted force densities have no equilibrium reachable from the start geometry ({}): "
+                        "the fit ended on a path-dependent state; not converged".format(check_error))
+    elif np.abs(check.vertices - X).max() > MISMATCH_TOL * max(s, 1.0):
+        warnings.append("the equilibrium of the fitted force densities solved from the start geometry differs from the "
+                        "fit's state by {:.3g} m: not converged".format(float(np.abs(check.vertices - X).max())))
     report = {
-        "converged": bool(result.converged),
+        "converged": bool(result.converged) and not warnings,
+        "fit_converged": bool(result.converged),
+        "warnings": warnings,
         "iterations": int(result.iterations),
         "max_deviation": max_dev,
         "mean_deviation": mean_dev,
@@ -294,19 +345,33 @@ def simulate(scene):
     reserved = ("rest_vertices", "triangles", "fixed", "E", "nu", "thickness", "pressure", "area_load", "membrane_density",
                 "point_loads")
     settings = _settings(scene, "simulate", [simulate_membrane, MembraneModel.solve], reserved)
-    result = simulate_membrane(
-        rest_vertices=vertices,
-        triangles=triangles,
-        fixed=fixed,
-        E=float(material["E"]),
-        nu=float(material["nu"]),
-        thickness=face_thickness[owner],
-        pressure=scene.pressure,
-        area_load=scene.area_load,
-        membrane_density=scene.membrane_density,
-        point_loads=scene.point_loads(membrane),
-        **settings,
-    )
+    from .validation import check_pressure_side
+    from .validation import face_quality
+
+    check_pressure_side(vertices, faces, scene.pressure, source="membrane")
+    try:
+        result = simulate_membrane(
+            rest_vertices=vertices,
+            triangles=triangles,
+            fixed=fixed,
+            E=float(material["E"]),
+            nu=float(material["nu"]),
+            thickness=face_thickness[owner],
+            pressure=scene.pressure,
+            area_load=scene.area_load,
+            membrane_density=scene.membrane_density,
+            point_loads=scene.point_loads(membrane),
+            **settings,
+        )
+    except ConvergenceError as e:
+        quality = face_quality(vertices, triangles.tolist())
+        worst = int(np.argmin(quality))
+        if quality[worst] < SLIVER_HINT:
+            raise ConvergenceError("{}; the membrane has sliver triangles (worst: in face {}, 2 area / longest edge^2 = "
+                                   "{:.2g}): remesh them or loosen settings.simulate.tol".format(
+                                       _one_line(e), list(membrane.faces())[owner[worst]], quality[worst]),
+                                   iterations=e.iterations, residual=e.residual) from None
+        raise
 
     X, R = np.asarray(result.vertices), np.asarray(result.reactions)
     stress = np.asarray(result.stress, dtype=float).reshape(len(triangles), -1)

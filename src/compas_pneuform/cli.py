@@ -123,6 +123,25 @@ def _run(parser):
     return handler
 
 
+@command("study", "what accuracy costs in time: sweep resolution, tolerance, optimisers and materials")
+def _study(parser):
+    parser.add_argument("scene", help="scene JSON file")
+    parser.add_argument("-o", "--output", required=True, help="output folder (study.csv, study.md, study.png)")
+    parser.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786); default a local process pool")
+    parser.add_argument("--workers", type=int, help="processes of the local pool (default: all CPUs)")
+    parser.add_argument("--quick", action="store_true", help="small iteration limits and fewer values (a smoke test)")
+    parser.add_argument("--levels", type=int, nargs="+", help="subdivision levels of the resolution sweep (default 1 2)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="baseline setting, e.g. fit_maxiter=20 (repeatable; see compas_pneuform.study.BASELINE)")
+
+    def handler(args):
+        from .study import main
+
+        return main(args)
+
+    return handler
+
+
 def _check_outputs(args, scene):
     """Refuse before any work if an output would overwrite an input."""
     from .io import _same_file

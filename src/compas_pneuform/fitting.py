@@ -14,12 +14,12 @@ Note: the paper's gradient ``-D^-1 C^T diag(Cx)`` freezes the loads, which is wr
 loads follow the geometry (measured 13-57 % off at useful pressures).
 
 All optimisers work on ``s = log q`` (positive q, tension only, scale-free steps; ``qbounds`` map
-to bounds on ``s``). The default ``method="trf"`` treats the fit as the least-squares problem it is:
-scipy's bounded trust-region reflective Gauss-Newton with a *matrix-free* exact Jacobian
-(``J v = -K^-1 (dR/dq) (q v)`` and ``J^T u = -q (dR/dq)^T K^-T u``, applied with the one
-factorisation of ``K`` per equilibrium, solved by LSMR). The surface residual of vertex ``i`` is its
-signed distance to the target, whose derivative is the unit direction ``(X - S) / |X - S|``.
-On a spherical cap it reaches 1e-12 m in 45 evaluations where L-BFGS-B needs ~1000.
+to bounds on ``s``). The default ``method="lm"`` treats the fit as the least-squares problem it is:
+Levenberg-Marquardt whose step minimises ``||r + J_x dx||^2 + mu ||ds||^2`` subject to the
+linearised equilibrium ``K dx + (dR/ds) ds = 0``, solved as one sparse symmetric KKT system
+(never forming the dense Jacobian ``dX/dq``). The surface residual of vertex ``i`` is its signed
+distance to the target, whose derivative is the unit direction ``(X - S) / |X - S|``.
+On a spherical cap this reaches 1e-12 m in a few dozen iterations where L-BFGS-B needs ~1000.
 ``method="lbfgsb"`` (L-BFGS-B on f and its adjoint gradient) and ``method="gd"`` (the paper's
 gradient descent ``q <- q - lambda grad f``, projected on the bounds, step halved whenever ``f``
 would rise) are kept for comparison. Every equilibrium is warm-started from the previous one.
@@ -29,14 +29,16 @@ import time
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import least_squares, minimize, minimize_scalar
-from scipy.sparse.linalg import LinearOperator
+from scipy.optimize import minimize, minimize_scalar
+from scipy.sparse import bmat, coo_matrix, csr_matrix, identity
+from scipy.sparse.linalg import splu
 
 from .equilibrium import EquilibriumResult, FDMData
 from .errors import ConvergenceError, InputError, NoEquilibriumError
 from .geometry import TriangleSurface
 
 __all__ = ["FitResult", "fit_forcedensities"]
+_DEBUG = False
 
 
 class FitResult(NamedTuple):
@@ -71,10 +73,11 @@ class _Problem:
         self.loads = loads  # dict(pressure=, area_load=, point_loads=)
         self.x = None
         self.evaluations = 0
+        self.continuation = True
 
     def solve(self, q):
         self.data.update_forcedensities(q)
-        res, state = self.data.solve(x0=self.x, return_state=True, **self.loads)
+        res, state = self.data.solve(x0=self.x, return_state=True, continuation=self.continuation, **self.loads)
         if not res.converged:
             raise ConvergenceError("equilibrium did not converge", residual=res.residual)
         self.x = res.vertices
@@ -108,32 +111,12 @@ class _Problem:
         lam = self.data.adjoint(state, g, pressure=self.loads["pressure"], area_load=self.loads["area_load"])
         return float(r @ r), -self.data.dresidual_dq_T(x, lam), res
 
-    def jacobian(self, state, q, U):
-        """Matrix-free Jacobian dr/ds (s = log q) at the equilibrium ``state``."""
-        data, free, x = self.data, self.data.free, state.x
-        solve = data.tangent_solver(state, pressure=self.loads["pressure"], area_load=self.loads["area_load"])
-        nf, m = len(free), len(q)
-        rows = 3 * nf if U is None else nf
-
-        def matvec(v):
-            dx = -solve(data.dresidual_dq(x, q * np.ravel(v))[free])
-            return dx.ravel() if U is None else np.einsum("ij,ij->i", U, dx)
-
-        def rmatvec(u):
-            u = np.ravel(u)
-            g = u.reshape(-1, 3) if U is None else u[:, None] * U
-            lam = np.zeros_like(x)
-            lam[free] = solve(g, trans=True)
-            return -q * data.dresidual_dq_T(x, lam)
-
-        return LinearOperator((rows, m), matvec=matvec, rmatvec=rmatvec, dtype=float)
-
 
 def _check(objective, method, target_vertices, n):
     if objective not in ("surface", "vertex"):
         raise InputError(f"objective must be 'surface' or 'vertex', got {objective!r}")
-    if method not in ("trf", "lbfgsb", "gd"):
-        raise InputError(f"method must be 'trf', 'lbfgsb' or 'gd', got {method!r}")
+    if method not in ("lm", "lbfgsb", "gd"):
+        raise InputError(f"method must be 'lm', 'lbfgsb' or 'gd', got {method!r}")
     if objective == "vertex" and len(target_vertices) != n:
         raise InputError(f"objective='vertex' needs one target vertex per network vertex ({n}), "
                          f"got {len(target_vertices)}")
@@ -141,8 +124,9 @@ def _check(objective, method, target_vertices, n):
 
 def _initial_q(problem, m, scale, bounds):
     """Best uniform q (1-D bounded search on log q around the estimate ``scale``)."""
-    lo, hi = np.log(scale) - np.log(1e3), np.log(scale) + np.log(1e3)
+    lo, hi = np.log(scale) - np.log(100.0), np.log(scale) + np.log(100.0)
     lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
+    problem.continuation = False  # near the ceiling: fail fast, the search moves to larger q
 
     def f(s):
         try:
@@ -151,14 +135,16 @@ def _initial_q(problem, m, scale, bounds):
             problem.x = None
             return np.inf
 
-    r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 0.02})
+    with np.errstate(invalid="ignore"):
+        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 0.05})
     problem.x = None
+    problem.continuation = True
     return np.full(m, float(np.exp(r.x)))
 
 
 def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, target_triangles=None,
                        pressure=0.0, area_load=0.0, point_loads=None, q0=None, qbounds=(1e-6, None),
-                       objective="surface", method="trf", maxiter=500, tol=1e-9, progress=False,
+                       objective="surface", method="lm", maxiter=500, tol=1e-9, progress=False,
                        callback=None, step=None):
     """Fit force densities so that the loaded equilibrium matches a target surface.
 
@@ -186,10 +172,10 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
     qbounds : (float or None, float or None)
         Bounds on q in N/m; the lower bound must be > 0 (tension only).
     objective : {"surface", "vertex"}
-    method : {"trf", "lbfgsb", "gd"}
-        Gauss-Newton trust region (default), L-BFGS-B, or the paper's gradient descent.
+    method : {"lm", "lbfgsb", "gd"}
+        Levenberg-Marquardt with sparse KKT steps (default), L-BFGS-B, or the paper's gradient descent.
     maxiter : int
-        Optimiser iterations (for ``"trf"``: equilibrium evaluations).
+        Optimiser iterations.
     tol : float
         Relative tolerance: stop when f drops by less than ``tol * f`` in an iteration, the step
         in log q is below ``tol``, or the gradient (w.r.t. log q, relative to f) is below ``tol``.
@@ -287,8 +273,8 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
         if callback is not None:
             callback(len(history), np.exp(s), best["f"])
 
-    if method == "trf":
-        converged, iterations = _trust_region(problem, q, sbounds, maxiter, tol, best, after_iteration)
+    if method == "lm":
+        converged, iterations = _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteration)
     elif method == "lbfgsb":
         r = minimize(fun, np.log(q), jac=True, method="L-BFGS-B", bounds=[sbounds] * m, callback=after_iteration,
                      options={"maxiter": maxiter, "ftol": tol, "gtol": tol, "maxcor": 20})
@@ -336,34 +322,100 @@ def _gradient_descent(problem, q, lo, hi, maxiter, tol, step, best, after_iterat
     return False, maxiter
 
 
-def _trust_region(problem, q, sbounds, maxiter, tol, best, after_iteration):
-    """Bounded Gauss-Newton (scipy least_squares 'trf' + LSMR) with the matrix-free exact Jacobian."""
-    cache = {}
-    m = len(q)
 
-    def fun(s):
-        try:
-            res, state = problem.solve(np.exp(s))
-        except (NoEquilibriumError, ConvergenceError):
-            problem.x = None
-            cache.clear()
-            # a rejected trial: a large finite residual makes the trust region shrink
-            return np.full(best["size"], 1e3 * (np.sqrt(best["f"]) + 1.0))
+def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteration):
+    """Levenberg-Marquardt on s = log q with one sparse KKT solve per step (no dense Jacobian).
+
+    The step minimises ``||r + J_x dx||^2 + mu ||ds||^2`` subject to the linearised equilibrium
+    ``K dx + B ds = -R`` (``B = dR/ds``), i.e. the sparse symmetric system
+    ``[[J_x^T J_x, 0, K^T], [0, mu I, B^T], [K, B, 0]] [dx, ds, lam] = [-J_x^T r, 0, -R]``.
+    """
+    data, free = problem.data, problem.data.free
+    pl = problem.loads
+    nf, m = len(free), len(q)
+    u, v = data.edges[:, 0], data.edges[:, 1]
+    fu, fv = data.fidx[u], data.fidx[v]
+    ax = np.arange(3)
+    s = np.clip(np.log(q), sbounds[0], sbounds[1])
+
+    def evaluate(s):
+        res, state = problem.solve(np.exp(s))
         r, U = problem.residuals(res.vertices)
-        best["size"] = len(r)
-        cache.update(s=s.copy(), state=state, U=U)
-        f = float(r @ r)
-        if f < best["f"]:
-            best["f"], best["s"] = f, s.copy()
+        return res, state, r, U
+
+    res, state, r, U = evaluate(s)
+    f = float(r @ r)
+    f_first = f
+    best["f"], best["s"] = f, s.copy()
+    mu, nu = None, 2.0
+    for it in range(1, maxiter + 1):
+        x = state.x
+        qq = np.exp(s)
+        K = data._tangent(x, pl["pressure"], pl["area_load"]).tocsr()
+        d = qq[:, None] * (x[u] - x[v])  # dR/ds_e at u (free rows), minus at v
+        rows = np.concatenate([(3 * fu[:, None] + ax), (3 * fv[:, None] + ax)])
+        cols = np.concatenate([np.repeat(np.arange(m)[:, None], 3, 1)] * 2)
+        vals = np.concatenate([d, -d])
+        keep = rows >= 0
+        B = coo_matrix((vals[keep], (rows[keep], cols[keep])), shape=(3 * nf, m)).tocsr()
+        if U is None:
+            Jx = identity(3 * nf, format="csr")
+        else:
+            Jx = csr_matrix((U.ravel(), np.arange(3 * nf), np.arange(0, 3 * nf + 1, 3)), shape=(nf, 3 * nf))
+        H = (Jx.T @ Jx).tocsr()
+        g = -(Jx.T @ r)
+        R = (data.internal(x) - data.external(x, pl["pressure"], pl["area_load"], pl["point_loads"]))[free].ravel()
+        BBt = (B @ B.T).tocsr()
+        Hr = H + identity(3 * nf) * (1e-9 * max(float(H.diagonal().max()), 1e-300))
+        if mu is None:  # initial damping ~ 1e-3 of the curvature of f along the gradient
+            lam0 = data.adjoint(state, _full(x, free, (Jx.T @ r).reshape(-1, 3)), pressure=pl["pressure"],
+                                area_load=pl["area_load"])
+            grad = -data.dresidual_dq_T(x, lam0) * qq
+            mu = 1e-3 * max(float(np.abs(grad).max()) ** 2 / max(f, 1e-300), 1e-300)
+        for attempt in range(40):
+            # eliminate ds = -B^T lam / mu: quasi-definite system in (dx, lam)
+            A = bmat([[Hr, K.T], [K, -BBt / mu]], format="csc")
+            try:
+                sol = splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True}).solve(np.concatenate([g, -R]))
+            except RuntimeError:
+                sol = None
+            if sol is not None and np.isfinite(sol).all():
+                dx, ds = sol[:3 * nf], -(B.T @ sol[3 * nf:]) / mu
+                snew = np.clip(s + ds, sbounds[0], sbounds[1])
+                rm = r + Jx @ dx
+                predicted = f - float(rm @ rm)
+                if attempt == 0 and predicted <= tol * f:
+                    return True, it - 1  # the Gauss-Newton model cannot reduce f any further
+                try:
+                    res_n, state_n, r_n, U_n = evaluate(snew)
+                    fn = float(r_n @ r_n)
+                except (NoEquilibriumError, ConvergenceError):
+                    problem.x = state.x
+                    fn = np.inf
+                rho = (f - fn) / predicted if predicted > 0 else -1.0
+            else:
+                fn, rho = np.inf, -1.0
+            if _DEBUG: print("it", it, "mu %.2e rho %.3f f %.3e fn %.3e pred %.3e" % (mu, rho, f, fn, predicted if sol is not None else 0))
+            if rho > 1e-4 and fn < f:
+                mu *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
+                break
+            mu *= nu
+            nu *= 2.0
+        else:
+            return f <= 1e-24 * f_first, it - 1
+        step = float(np.abs(snew - s).max())
+        decrease = f - fn
+        s, res, state, r, U, f = snew, res_n, state_n, r_n, U_n, fn
+        best["f"], best["s"] = f, s.copy()
         after_iteration(s)
-        return r
+        if decrease <= tol * f or step <= tol or f <= 1e-24 * f_first:
+            return True, it
+    return False, maxiter
 
-    def jac(s):
-        if "s" not in cache or not np.array_equal(cache["s"], s):
-            fun(s)
-        return problem.jacobian(cache["state"], np.exp(s), cache["U"])
 
-    s0 = np.clip(np.log(q), sbounds[0] + 1e-9, sbounds[1] - 1e-9)
-    r = least_squares(fun, s0, jac=jac, method="trf", tr_solver="lsmr", bounds=([sbounds[0]] * m, [sbounds[1]] * m),
-                      ftol=tol, xtol=tol, gtol=tol, max_nfev=maxiter)
-    return bool(r.status > 0), int(r.nfev)
+def _full(x, free, values):
+    out = np.zeros_like(x)
+    out[free] = values
+    return out

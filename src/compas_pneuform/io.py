@@ -154,20 +154,40 @@ def _find_meshes(obj, label, depth=0):
     return found
 
 
+def _mapping(value, what, source):
+    """``value`` if it is a JSON object, {} if missing/null; else an InputError naming ``what``."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise InputError("{}: {} must be a JSON object, got {}".format(source, what, type(value).__name__))
+    return value
+
+
+def _key(value):
+    """An integer key from an int or a decimal string (no floats, no bools)."""
+    if isinstance(value, bool):
+        raise ValueError(value)
+    if isinstance(value, int):
+        return value
+    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        return int(value)
+    raise ValueError(value)
+
+
 def _build(data, source):
     """A clean Mesh from COMPAS 2 or COMPAS 1 (legacy ``dva``/``dfa``) mesh data."""
-    vdefault = data.get("default_vertex_attributes") or data.get("dva") or {}
-    fdefault = data.get("default_face_attributes") or data.get("dfa") or {}
-    facedata = data.get("facedata") or {}
+    vdefault = _mapping(data.get("default_vertex_attributes") or data.get("dva"), "default_vertex_attributes", source)
+    fdefault = _mapping(data.get("default_face_attributes") or data.get("dfa"), "default_face_attributes", source)
+    facedata = _mapping(data.get("facedata"), "facedata", source)
     loaded_default = fdefault.get("_is_loaded", True)
 
     vertices = {}
     for key, attr in data["vertex"].items():
-        attr = attr or {}
         try:
-            k = int(key)
-        except (TypeError, ValueError):
+            k = _key(key)
+        except ValueError:
             raise InputError("{}: vertex key {!r} is not an integer".format(source, key)) from None
+        attr = _mapping(attr, "vertex {}".format(k), source)
         xyz = []
         for name in "xyz":
             value = attr.get(name, vdefault.get(name, 0.0))
@@ -179,13 +199,15 @@ def _build(data, source):
 
     faces = {}
     for fkey, fverts in data["face"].items():
-        fattr = facedata.get(fkey) or facedata.get(str(fkey)) or {}
+        fattr = _mapping(facedata.get(fkey) or facedata.get(str(fkey)), "facedata of face {}".format(fkey), source)
         if not fattr.get("_is_loaded", loaded_default):
             continue
         try:
-            faces[int(fkey)] = [int(v) for v in fverts]
-        except (TypeError, ValueError):
-            raise InputError("{}: face {!r} has non-integer vertex keys {!r}".format(source, fkey, fverts)) from None
+            if not isinstance(fverts, list):
+                raise ValueError(fverts)
+            faces[_key(fkey)] = [_key(v) for v in fverts]
+        except ValueError:
+            raise InputError("{}: face {!r} must be a list of integer vertex keys, got {!r}".format(source, fkey, fverts)) from None
     return _assemble(vertices, faces, source)
 
 
@@ -221,27 +243,19 @@ def _read_meshio(path):
 
 
 def _assemble(vertices, faces, source):
-    """Check the topology (faces exist, refer to vertices, manifold, oriented) and build the Mesh."""
+    """Check the mesh (:func:`compas_pneuform.validation.check_mesh`) and build the Mesh."""
+    from .validation import check_mesh
+
     if not faces:
         raise InputError("{}: mesh has no (loaded) faces".format(source))
-    edge_faces = {}
     for fkey, fverts in faces.items():
-        if len(fverts) < 3:
-            raise InputError("{}: face {} has fewer than 3 vertices".format(source, fkey))
-        if len(set(fverts)) != len(fverts):
-            raise InputError("{}: face {} repeats a vertex {}".format(source, fkey, fverts))
         for v in fverts:
             if v not in vertices:
                 raise InputError("{}: face {} refers to missing vertex {}".format(source, fkey, v))
-        for u, v in zip(fverts, fverts[1:] + fverts[:1]):
-            edge_faces.setdefault((min(u, v), max(u, v)), []).append((fkey, (u, v)))
-    for (u, v), users in edge_faces.items():
-        if len(users) > 2:
-            names = ", ".join(str(f) for f, _ in users)
-            raise InputError("{}: non-manifold edge ({}, {}) is shared by {} faces ({})".format(source, u, v, len(users), names))
-        if len(users) == 2 and users[0][1] == users[1][1]:
-            (f, _), (g, _) = users
-            raise InputError("{}: faces {} and {} have opposite orientation at edge ({}, {})".format(source, f, g, u, v))
+    vkeys = list(vertices)
+    index = {k: i for i, k in enumerate(vkeys)}
+    check_mesh([vertices[k][0] for k in vkeys], [[index[v] for v in fverts] for fverts in faces.values()],
+               vertex_keys=vkeys, face_keys=list(faces), source=source)
     mesh = Mesh()
     for key, (xyz, support) in vertices.items():
         mesh.add_vertex(key=key, x=xyz[0], y=xyz[1], z=xyz[2], is_support=support)

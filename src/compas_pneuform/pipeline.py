@@ -18,10 +18,14 @@
 ``fig_deviation.png``
 ==============================  =================================================================
 
-Scene settings (``settings["materialise"]``, all optional): ``bounds`` ([0.12, 1.2], relative
-thickness), ``smoothing`` (w of eq 18), ``method`` ("adjoint" | "ga"), ``maxiter``,
-``grouped_maxiter``, ``percentile`` (of the initial thickness mapping), ``objective``
-("surface" | "vertex"), ``optimise_pressure`` (bool), ``cable_EA`` (N), ``tol``.
+Scene settings (``settings["materialise"]``, all optional, defaults in :data:`DEFAULTS`):
+``bounds`` ([0.12, 1.2], relative thickness), ``smoothing`` (w of eq 18), ``rest`` ("free":
+rest vertices optimised too, or "scaled": the paper's target scaled by r), ``rest_smoothing``,
+``method`` ("adjoint" | "ga"), ``maxiter``, ``grouped_maxiter``, ``percentile`` (of the initial
+thickness mapping), ``objective`` ("surface" | "vertex"), ``optimise_pressure`` (bool),
+``pressure_bounds`` (relative to the scene's pressure), ``strain_bounds`` (of c = 1/r - 1),
+``deviation_tol`` (stop once the max deviation is below this fraction of the span), ``tol``
+(relative objective tolerance) and ``cable_EA`` (N).
 The standard membrane is ``material`` {"E", "nu", "thickness"} (defaults
 :data:`compas_pneuform.fem.materialise.STANDARD_MEMBRANE`); the number of materials is the
 scene's ``materials`` (default 3).
@@ -46,14 +50,19 @@ __all__ = ["run", "DEFAULTS"]
 DEFAULTS = {
     "bounds": (0.12, 1.2),
     "smoothing": 1e-3,
+    "rest": "free",
+    "rest_smoothing": 1e-2,
     "method": "adjoint",
     "maxiter": 300,
     "grouped_maxiter": 100,
     "percentile": 95.0,
     "objective": "surface",
     "optimise_pressure": True,
+    "pressure_bounds": (0.25, 4.0),
+    "strain_bounds": (0.002, 0.25),
     "cable_EA": 1.0e6,
-    "tol": 1e-10,
+    "tol": 1e-9,
+    "deviation_tol": 2e-4,
 }
 
 
@@ -67,6 +76,8 @@ def _settings(scene):
     lo, hi = s["bounds"]
     if not 0 < lo < hi:
         raise SceneError("settings.materialise.bounds: expected 0 < lower < upper, got {}".format(s["bounds"]))
+    if s["rest"] not in ("free", "scaled"):
+        raise SceneError("settings.materialise.rest: expected 'free' or 'scaled', got {!r}".format(s["rest"]))
     if s["method"] not in ("adjoint", "ga"):
         raise SceneError("settings.materialise.method: expected 'adjoint' or 'ga', got {!r}".format(s["method"]))
     return s
@@ -95,6 +106,8 @@ def _section(res, span, init=None):
         "iterations": res.iterations,
         "evaluations": res.nfev,
         "method": res.method,
+        "rest": "free" if res.rest_offset is not None else "scaled",
+        "rest_offset_max": float(np.linalg.norm(res.rest_offset, axis=1).max()) if res.rest_offset is not None else 0.0,
         "message": res.message,
         "time_s": res.time_s,
     }
@@ -108,6 +121,8 @@ def _membrane_mesh(problem, positions, res, keys, deviation=None):
     fixed = set(problem.fixed.tolist())
     for i, p in enumerate(positions):
         attr = {"is_support": i in fixed, "target_key": keys[i] if i < tri.n_target else None}
+        if i in fixed:
+            attr["anchor"] = problem.target[i].tolist()  # where the support holds this vertex (m)
         if deviation is not None:
             attr["deviation"] = float(deviation[i])
         mesh.add_vertex(key=i, x=float(p[0]), y=float(p[1]), z=float(p[2]), **attr)
@@ -213,8 +228,13 @@ def run(scene, outdir, *, progress=False, method=None):
     problem = mt.MaterialiseProblem(
         target_vertices=V, faces=faces, fixed=fixed, E=material["E"], nu=material["nu"],
         thickness=material["thickness"], area_load=scene.area_load, membrane_density=scene.membrane_density,
-        smoothing=settings["smoothing"], objective=settings["objective"],
+        smoothing=settings["smoothing"], rest_smoothing=settings["rest_smoothing"], objective=settings["objective"],
     )
+    free_rest = settings["rest"] == "free" and settings["method"] == "adjoint"
+    pressure_bounds = tuple(float(b) * scene.pressure for b in settings["pressure_bounds"])
+    bkw = {"strain_bounds": tuple(map(float, settings["strain_bounds"])),
+           "deviation_tol": float(settings["deviation_tol"]) * span,
+           "pressure_bounds": pressure_bounds if scene.pressure else None}
     ev0 = problem.evaluate(init.relative_thickness, init.strain, scene.pressure, gradient=False)
     d0 = problem.surface_deviation(ev0.vertices)
     initial = {"r": init.r, "strain": init.strain, "pressure": scene.pressure,
@@ -226,17 +246,19 @@ def run(scene, outdir, *, progress=False, method=None):
     # -- optimisation (eq 18) ---------------------------------------------------------------
     opt = mt.optimise(problem, thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
                       bounds=bounds, method=settings["method"], optimise_pressure=settings["optimise_pressure"],
-                      maxiter=settings["maxiter"], tol=settings["tol"])
+                      maxiter=settings["maxiter"], tol=settings["tol"], free_rest=free_rest, **bkw)
     say("materialise ({}): max deviation {:.4g} m in {:.1f} s".format(opt.method, opt.max_deviation, opt.time_s))
 
     # -- grouping into k materials -----------------------------------------------------------
     k = int(scene.materials)
     grouping = group_thickness(opt.relative_thickness, k, weights=problem.area)
-    before = problem.evaluate(grouping.centres[grouping.labels], opt.strain, opt.pressure, gradient=False)
+    before = problem.evaluate(grouping.centres[grouping.labels], opt.strain, opt.pressure, offset=opt.rest_offset,
+                              gradient=False)
     d_before = problem.surface_deviation(before.vertices)
     grp = mt.optimise_grouped(problem, grouping.labels, group_thickness0=grouping.centres, strain0=opt.strain,
                               pressure0=opt.pressure, bounds=bounds, optimise_pressure=settings["optimise_pressure"],
-                              maxiter=settings["grouped_maxiter"], tol=settings["tol"])
+                              maxiter=settings["grouped_maxiter"], tol=settings["tol"], free_rest=free_rest,
+                              offset0=opt.rest_offset, **bkw)
     say("grouped ({} materials): max deviation {:.4g} m".format(len(grouping.centres), grp.max_deviation))
 
     # -- outputs ------------------------------------------------------------------------------

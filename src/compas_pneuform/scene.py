@@ -42,6 +42,9 @@ EFFECT_FIELDS = {
     "point_loads": ("loads",),
 }
 
+#: Largest magnitude accepted for any scene number (SI units); larger values overflow the numerics.
+MAX_MAGNITUDE = 1e12
+
 KEYS = ("target", "supports", "effects", "material", "membrane", "thickness", "materials", "settings", "name")
 
 
@@ -84,6 +87,11 @@ class Scene(Data):
         # meshes pass through io so that they are checked and cleaned like files are
         self.target = io.mesh_from_data(target, source="target") if isinstance(target, Mesh) else target
         self.supports = supports
+        if effects is not None and not (isinstance(effects, list) and all(isinstance(e, dict) for e in effects)):
+            raise SceneError('effects: expected a list of {{"type": ..., ...}} objects, got {!r}'.format(effects))
+        for key, value in (("material", material), ("settings", settings)):
+            if value is not None and not isinstance(value, dict):
+                raise SceneError("{}: expected a JSON object, got {!r}".format(key, value))
         self.effects = [dict(e) for e in (effects or [])]
         self.material = dict(material) if material else None
         self.membrane = io.mesh_from_data(membrane, source="membrane") if isinstance(membrane, Mesh) else membrane
@@ -170,7 +178,7 @@ class Scene(Data):
         seen = set()
         for i, effect in enumerate(self.effects):
             kind = effect.get("type")
-            if kind not in EFFECT_FIELDS:
+            if not isinstance(kind, str) or kind not in EFFECT_FIELDS:
                 raise SceneError("effects[{}].type: unknown effect {!r} (known: {})".format(i, kind, ", ".join(EFFECT_FIELDS)))
             if kind in seen:
                 raise SceneError("effects[{}]: effect {!r} is listed twice".format(i, kind))
@@ -271,7 +279,8 @@ class Scene(Data):
             keys = [k for k in mesh.vertices() if mesh.vertex_attribute(k, "is_support")]
             where = "no vertex of the mesh is marked is_support/is_anchor/is_fixed"
         elif self.supports == "boundary":
-            keys = sorted(set(mesh.vertices_on_boundary()))
+            # every boundary, the rims of openings included (vertices_on_boundary gives only one)
+            keys = sorted({k for loop in mesh.vertices_on_boundaries() for k in loop})
             where = "the mesh has no boundary"
         else:
             vertices = set(mesh.vertices())
@@ -296,6 +305,8 @@ def _is_int(value):
 def _check_number(value, name, positive=False):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise SceneError("{}: expected a finite number, got {!r}".format(name, value))
+    if abs(value) > MAX_MAGNITUDE:
+        raise SceneError("{}: {!r} is out of range (|value| <= {:g} in SI units)".format(name, value, MAX_MAGNITUDE))
     if positive and value <= 0:
         raise SceneError("{}: must be > 0, got {}".format(name, value))
 

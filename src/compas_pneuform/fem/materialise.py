@@ -515,6 +515,7 @@ class MaterialiseProblem:
             rest_vertices=self.target, triangles=self.tri.triangles, fixed=self.fixed, E=self.E, nu=self.nu
         )
         self._x = self.target.copy()
+        self._params = None  # parameters of the equilibrium self._x
         self.nsolves = 0
 
     # -- pieces -------------------------------------------------------------------------------
@@ -537,19 +538,56 @@ class MaterialiseProblem:
         return rest if offset is None else rest + np.asarray(offset, dtype=float).reshape(rest.shape)
 
     def equilibrium(self, tau, strain, pressure, *, offset=None, x0=None):
-        """FEM equilibrium for (tau, c, p), warm-started from the previous one.
+        """FEM equilibrium for (tau, c, p[, offset]), warm-started from the previous one.
 
-        Raises a :class:`~compas_pneuform.errors.PneuformError` when there is none.
+        Newton starts from the previous equilibrium (or ``x0``). If it fails, the parameters are
+        moved from those of the previous equilibrium to the new ones in adaptive steps (parameter
+        continuation, each step warm-started), and as a last resort the FEM starts from the target
+        with its own load stepping. Raises a :class:`~compas_pneuform.errors.PneuformError` when
+        all of that fails.
         """
-        self.model.set_rest_vertices(self.rest_vertices(strain, offset))
-        kw = dict(self.loads(tau, pressure), fixed_positions=self.target[self.fixed], tol=self.tol)
+        tau = np.asarray(tau, dtype=float)
+        new = (tau, float(strain), float(pressure), None if offset is None else np.asarray(offset, float))
+        fixed_positions = self.target[self.fixed]
+
+        def attempt(params, start, stepping):
+            t, c, p, o = params
+            self.model.set_rest_vertices(self.rest_vertices(c, o))
+            return self.model.solve(x0=start, fixed_positions=fixed_positions, tol=self.tol, maxiter=50 if stepping else 20,
+                                    load_stepping=stepping, raise_on_failure=True, **self.loads(t, p))
+
+        res = None
         try:
-            res = self.model.solve(x0=self._x if x0 is None else x0, raise_on_failure=True, **kw)
+            res = attempt(new, self._x if x0 is None else x0, False)
         except PneuformError:
-            # the warm start can lie outside the basin of this equilibrium: start again from the target
-            res = self.model.solve(x0=self.target, raise_on_failure=True, **kw)
+            old = self._params if x0 is None else None
+            if old is not None and (old[3] is None) == (new[3] is None):
+                res = self._continuation(attempt, old, new)
+            if res is None:
+                res = attempt(new, self.target, True)
         self.nsolves += 1
         self._x = np.array(res.vertices, dtype=float)
+        self._params = new
+        return res
+
+    def _continuation(self, attempt, old, new, min_step=1.0 / 64):
+        """Walk the parameters from ``old`` (solved, state self._x) to ``new``; None on failure."""
+
+        def mix(s):
+            return tuple(None if a is None else (1 - s) * np.asarray(a) + s * np.asarray(b) for a, b in zip(old, new))
+
+        x, s, h = self._x.copy(), 0.0, 0.5
+        while s < 1.0:
+            s_try = min(1.0, s + h)
+            try:
+                res = attempt(mix(s_try), x, False)
+            except PneuformError:
+                h /= 2.0
+                if h < min_step:
+                    self.model.set_rest_vertices(self.rest_vertices(old[1], old[3]))
+                    return None
+                continue
+            x, s, h = np.array(res.vertices, dtype=float), s_try, min(2.0 * h, 1.0)
         return res
 
     def deviation(self, X):
@@ -576,7 +614,7 @@ class MaterialiseProblem:
 
     # -- objective ----------------------------------------------------------------------------
 
-    def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True):
+    def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None):
         """Objective of eq 18 and, with ``gradient``, its adjoint gradient.
 
         Parameters
@@ -591,13 +629,16 @@ class MaterialiseProblem:
             Free rest shape: offset of each rest vertex from the scaled target (m); adds the
             term ``rest_smoothing * ||Lv offset / h||^2`` (Lv the vertex Laplacian of the FEM mesh).
 
+        x0 : array_like (N, 3), optional
+            Newton start (default: the previous equilibrium).
+
         Returns
         -------
         Evaluation
             With ``grad_rest`` (N, 3) = df / d offset when ``offset`` is given.
         """
         tau = np.asarray(tau, dtype=float)
-        res = self.equilibrium(tau, strain, pressure, offset=offset)
+        res = self.equilibrium(tau, strain, pressure, offset=offset, x0=x0)
         X = self._x
         S, d = self.deviation(X)
         diff = X[: self.n] - S
@@ -702,26 +743,35 @@ class _Scaled:
         self.free_rest = bool(free_rest)
         self.nt = M.shape[1]
         self.nz = self.nt + 1 + (0 if self.fix_p else 1)
+        self.offset_scale = problem.h  # rest offsets in units of the mean edge length  # rest offsets are a few percent of an edge
+        self.nfail = 0
         self.f_scale = None
         self.last = None  # (f, g) of the last successful evaluation
         self.nfev = 0
         self.history = []
         self.best = (np.inf, None)
+        self.best_x = None
+        self.best_dev = np.inf
+        self.last_f = np.inf
 
     def split(self, z):
         tau = self.M @ z[: self.nt]
         c = self.c0 * z[self.nt]
         p = self.p0 if self.fix_p else self.p0 * z[self.nt + 1]
-        offset = z[self.nz :].reshape(-1, 3) * self.pb.h if self.free_rest else None
+        offset = z[self.nz :].reshape(-1, 3) * self.offset_scale if self.free_rest else None
         return tau, c, p, offset
 
     def __call__(self, z):
         self.nfev += 1
         tau, c, p, offset = self.split(z)
+        if self.best_x is not None and self.last_f > 2.0 * self.best[0]:
+            # warm start from the best equilibrium so far when the last trial was much worse: it may
+            # sit on another branch (SVK membranes have several equilibria where in compression)
+            self.pb._x, self.pb._params = self.best_x, self.best_params
         try:
             ev = self.pb.evaluate(tau, c, p, offset=offset)
         except PneuformError:
-            self.pb._x = self.pb.target.copy()
+            self.nfail += 1
             if self.last is None:
                 raise
             return 10.0 * max(self.last[0], 1.0), self.last[1]
@@ -731,18 +781,22 @@ class _Scaled:
         if not self.fix_p:
             g.append([ev.grad_pressure * self.p0])
         if self.free_rest:
-            g.append(ev.grad_rest.ravel() * self.pb.h)
+            g.append(ev.grad_rest.ravel() * self.offset_scale)
         g = np.concatenate(g) * self.f_scale
         f = ev.objective * self.f_scale
         self.last = (f, g)
+        self.last_f = ev.objective
         if ev.objective < self.best[0]:
             self.best = (ev.objective, np.array(z))
+            self.best_x = ev.vertices.copy()
+            self.best_params = self.pb._params
+            self.best_dev = float(ev.deviation.max())
         return f, g
 
 
 def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0, history, method, message,
-            labels=None, groups=None):
-    ev = problem.evaluate(tau, c, p, offset=offset, gradient=False)
+            labels=None, groups=None, x0=None):
+    ev = problem.evaluate(tau, c, p, offset=offset, gradient=False, x0=x0)
     d = problem.surface_deviation(ev.vertices)
     r = 1.0 / (1.0 + c)
     return MaterialiseResult(
@@ -770,7 +824,7 @@ def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0,
 
 
 def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
-            maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None):
+            maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0):
     t_start = time.perf_counter()
     fun = _Scaled(problem, M, strain0, pressure0, fix_pressure, free_rest)
     lo, hi = bounds
@@ -783,14 +837,16 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         bnds.append((p_lo / pressure0, p_hi / pressure0))
     if free_rest:
         off = np.zeros(3 * len(problem.target)) if offset0 is None else np.asarray(offset0, float).ravel()
-        z0.append(off / problem.h)
+        z0.append(off / fun.offset_scale)
         bnds += [(None, None)] * len(off)
     z0 = np.concatenate(z0)
 
-    def cb(zk):
+    def cb(intermediate_result):
         fun.history.append(fun.best[0])
         if callback is not None:
             callback(len(fun.history), fun.best[0])
+        if fun.best_dev <= deviation_tol:
+            raise StopIteration
 
     opt = scipy.optimize.minimize(
         fun, z0, jac=True, method="L-BFGS-B", bounds=bnds, callback=cb,
@@ -798,10 +854,13 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
     )
     z = fun.best[1] if fun.best[1] is not None else opt.x
     tau, c, p, offset = fun.split(z)
+    reached = fun.best_dev <= deviation_tol
     return _result(
-        problem, tau, c, p, offset=offset, converged=opt.success, iterations=opt.nit, nfev=fun.nfev, t0=t_start,
-        history=fun.history, method=method, message=opt.message, labels=labels,
-        groups=None if labels is None else np.asarray(z[: M.shape[1]], float),
+        problem, tau, c, p, offset=offset, converged=bool(opt.success or reached), iterations=len(fun.history),
+        nfev=fun.nfev, t0=t_start, history=fun.history, method=method,
+        message="max deviation {:.3g} m <= deviation_tol".format(fun.best_dev) if reached else opt.message,
+        labels=labels,
+        groups=None if labels is None else np.asarray(z[: M.shape[1]], float), x0=fun.best_x,
     )
 
 
@@ -822,7 +881,7 @@ def _ga(problem, tau0, strain0, pressure0, *, bounds, fix_pressure, maxiter, tol
     fix_p = fix_pressure or pressure0 == 0.0
     nb = B.shape[1]
     history = []
-    state = {"nfev": 0, "best": (np.inf, None)}
+    state = {"nfev": 0, "best": (np.inf, None), "x": None}
 
     def split(z):
         tau = np.clip(tau0 * np.exp(B @ z[:nb]), lo, hi)
@@ -834,13 +893,13 @@ def _ga(problem, tau0, strain0, pressure0, *, bounds, fix_pressure, maxiter, tol
         state["nfev"] += 1
         tau, c, p = split(z)
         try:
-            f = problem.evaluate(tau, c, p, gradient=False).objective
+            ev = problem.evaluate(tau, c, p, gradient=False)
         except PneuformError:
-            problem._x = problem.target.copy()
             return 1e30
-        if f < state["best"][0]:
-            state["best"] = (f, np.array(z))
-        return f
+        if ev.objective < state["best"][0]:
+            state["best"] = (ev.objective, np.array(z))
+            state["x"] = ev.vertices.copy()
+        return ev.objective
 
     def cb(xk, convergence=None):
         history.append(state["best"][0])
@@ -856,7 +915,7 @@ def _ga(problem, tau0, strain0, pressure0, *, bounds, fix_pressure, maxiter, tol
     z = state["best"][1] if state["best"][1] is not None else opt.x
     tau, c, p = split(z)
     return _result(problem, tau, c, p, converged=opt.success, iterations=opt.nit, nfev=state["nfev"],
-                   t0=t_start, history=history, method="ga", message=opt.message)
+                   t0=t_start, history=history, method="ga", message=opt.message, x0=state["x"])
 
 
 def optimise(
@@ -869,12 +928,13 @@ def optimise(
     method="adjoint",
     optimise_pressure=True,
     maxiter=200,
-    tol=1e-10,
+    tol=1e-9,
     strain_bounds=(0.002, 0.25),
     pressure_bounds=None,
     seed=0,
     popsize=10,
     free_rest=False,
+    deviation_tol=0.0,
     callback=None,
 ):
     """Optimise the relative thickness per face, the rest scale r and the pressure p (eq 18).
@@ -907,7 +967,10 @@ def optimise(
     maxiter : int
         Iterations (L-BFGS-B) or generations (GA).
     tol : float
-        Relative objective tolerance (L-BFGS-B ``ftol``; GA population ``tol``).
+        Relative objective tolerance (L-BFGS-B ``ftol`` on the objective scaled to 1 at the start;
+        GA population ``tol``).
+    deviation_tol : float
+        Adjoint only: stop (converged) as soon as the max deviation is at most this (m).
     callback : callable(iteration, best objective), optional
 
     Returns
@@ -922,7 +985,7 @@ def optimise(
         return _lbfgsb(problem, M, tau0, strain0, pressure0, bounds=bounds, strain_bounds=strain_bounds,
                        pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
                        tol=tol, callback=callback, method="adjoint-free-rest" if free_rest else "adjoint",
-                       free_rest=free_rest)
+                       free_rest=free_rest, deviation_tol=deviation_tol)
     if method == "ga":
         return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
                    fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,
@@ -940,11 +1003,12 @@ def optimise_grouped(
     bounds=(0.12, 1.2),
     optimise_pressure=True,
     maxiter=200,
-    tol=1e-10,
+    tol=1e-9,
     strain_bounds=(0.002, 0.25),
     pressure_bounds=None,
     offset0=None,
     free_rest=False,
+    deviation_tol=0.0,
     callback=None,
 ):
     """Re-optimise k group thicknesses, r and p with the face-to-group assignment fixed.
@@ -960,7 +1024,8 @@ def optimise_grouped(
         Group of each face, 0..k-1.
     group_thickness0 : array_like (k,)
         Start relative thickness of each group.
-    strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest, callback
+    strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest,
+    deviation_tol, callback
         As in :func:`optimise`.
     offset0 : array_like (N, 3), optional
         Start rest offset (m) with ``free_rest`` (e.g. the ungrouped result's ``rest_offset``).
@@ -981,4 +1046,4 @@ def optimise_grouped(
     return _lbfgsb(problem, M, g0, strain0, pressure0, bounds=bounds, strain_bounds=strain_bounds,
                    pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
                    tol=tol, callback=callback, method="adjoint-grouped" + ("-free-rest" if free_rest else ""),
-                   labels=labels, free_rest=free_rest, offset0=offset0)
+                   labels=labels, free_rest=free_rest, offset0=offset0, deviation_tol=deviation_tol)

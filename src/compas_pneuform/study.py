@@ -1,0 +1,486 @@
+"""What accuracy costs in time: sweep the settings of one scene and time every stage. SI units.
+
+``pneuform study SCENE.json -o OUTDIR`` runs the whole pipeline (fit, materialise, group into k
+materials) once per setting, changing **one setting at a time** from a baseline:
+
+================  ==================================================================================
+sweep             values
+================  ==================================================================================
+``resolution``    the target subdivided ``level`` = 1, 2 (3) times (compas ``Mesh.subdivided("quad")``)
+``tolerance``     the relative tolerance ``tol`` of the fit and of the materialisation
+``fit``           the fit optimiser: the default of :func:`~compas_pneuform.fitting.fit_forcedensities`
+                  (an adjoint Gauss-Newton method), ``lbfgsb`` (adjoint L-BFGS-B), ``gd`` (the paper's
+                  gradient descent)
+``materialise``   the materialisation optimiser: ``adjoint`` (L-BFGS-B) or ``ga`` (differential evolution)
+``materials``     the number of membrane materials k = 1..6
+================  ==================================================================================
+
+Every run is an independent task (:func:`run_one`, a picklable function of a plain dict), run in
+a local process pool or on a Dask cluster; runs are deterministic (the genetic algorithm is
+seeded), so both give identical numbers. Each run records the wall time of each stage (``fit``,
+``materialise``, ``group``: the k-grouping and the re-optimisation of the group thicknesses) and
+the deviation reached, max and mean over the free target vertices, relative to the span
+(:func:`compas_pneuform.api.span`).
+
+Deviations are measured against the **reference surface**: the scene's original (unsubdivided)
+target, centroid-fan triangulated as in :mod:`compas_pneuform.fem.materialise`, or an analytic
+sphere when the study is given one (``reference={"sphere": [cx, cy, cz, R]}``; subdivided targets
+are then projected onto it). ``surface_error`` is the discretisation error of the final (grouped,
+inflated) membrane: the largest distance to the reference of its vertices, edge midpoints and
+triangle centroids, relative to the span.
+
+Subdivision keeps the supports: original vertices keep their flags; a new vertex on the boundary
+(the midpoint of a boundary edge) is a support when both ends of its edge are
+(``supports="boundary"`` scenes simply fix the whole new boundary).
+"""
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["SWEEPS", "QUICK", "plan", "run_one", "run_study", "subdivide", "write_results", "COLUMNS"]
+
+#: Swept settings and their values (the baseline value of each is the first of ``BASELINE``).
+SWEEPS = {
+    "resolution": ("level", [1, 2]),
+    "tolerance": ("tol", [1e-2, 1e-4, 1e-6]),
+    "fit": ("fit_method", ["lbfgsb", "gd"]),
+    "materialise": ("materialise_method", ["ga"]),
+    "materials": ("materials", [1, 2, 4, 5, 6]),
+}
+
+#: The baseline run (``materials`` None: the scene's own number of materials; ``fit_method``
+#: None: the default of :func:`compas_pneuform.fitting.fit_forcedensities`).
+BASELINE = {"level": 0, "tol": 1e-9, "fit_method": None, "materialise_method": "adjoint", "materials": None,
+            "fit_maxiter": 200, "materialise_maxiter": 150, "grouped_maxiter": 60, "ga_generations": 15,
+            "ga_popsize": 8}
+
+#: Iteration limits of ``--quick`` (and a single subdivision level).
+QUICK = {"fit_maxiter": 30, "materialise_maxiter": 20, "grouped_maxiter": 10, "ga_generations": 2, "ga_popsize": 4}
+
+#: The CSV columns: settings, then times (s), then deviations (relative to the span unless "_m").
+COLUMNS = ["run", "sweep", "level", "tol", "fit_method", "materialise_method", "materials", "fit_maxiter",
+           "materialise_maxiter", "grouped_maxiter", "ga_generations", "ga_popsize", "vertices", "faces",
+           "fit_time_s", "materialise_time_s", "group_time_s", "total_time_s",
+           "fit_max_deviation", "fit_mean_deviation", "materialise_max_deviation", "materialise_mean_deviation",
+           "max_deviation", "mean_deviation", "surface_error", "max_deviation_m", "span_m",
+           "fit_converged", "materialise_converged", "grouped_converged"]
+
+
+# ---------------------------------------------------------------------------------------------
+# one run
+# ---------------------------------------------------------------------------------------------
+
+
+def subdivide(mesh, supports, level, sphere=None):
+    """The mesh subdivided ``level`` times (quad scheme), with supports carried over.
+
+    Parameters
+    ----------
+    mesh : :class:`compas.datastructures.Mesh`
+    supports : {"mesh", "boundary"} or list of int
+        The scene's ``supports``; a list of keys is extended with the new support vertices.
+    level : int
+    sphere : (4,) float, optional
+        ``[cx, cy, cz, R]`` (m): project every new vertex radially onto this sphere.
+
+    Returns
+    -------
+    mesh, supports
+        Original vertex keys are kept.
+
+    Examples
+    --------
+    >>> from compas.datastructures import Mesh
+    >>> m = Mesh.from_vertices_and_faces([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2, 3]])
+    >>> fine, sup = subdivide(m, [0, 1], 1)
+    >>> fine.number_of_faces(), sorted(sup)
+    (4, [0, 1, 4])
+    """
+    listed = None if supports in ("mesh", "boundary") else {int(k) for k in supports}
+    for _ in range(int(level)):
+        old = set(mesh.vertices())
+        is_sup = (lambda k: k in listed) if listed is not None else (lambda k: bool(mesh.vertex_attribute(k, "is_support")))
+        coarse_boundary = {k for k in mesh.vertices_on_boundary()}
+        flags = {k: is_sup(k) for k in old}
+        mesh = mesh.subdivided("quad")
+        for k in set(mesh.vertices_on_boundary()) - old:
+            ends = [u for u in mesh.vertex_neighbors(k) if u in coarse_boundary]
+            if len(ends) == 2 and all(flags[u] for u in ends):
+                if listed is not None:
+                    listed.add(k)
+                else:
+                    mesh.vertex_attribute(k, "is_support", True)
+        if sphere is not None:
+            c, r = np.asarray(sphere[:3], float), float(sphere[3])
+            for k in set(mesh.vertices()) - old:
+                p = np.asarray(mesh.vertex_coordinates(k)) - c
+                mesh.vertex_attributes(k, "xyz", (c + r * p / np.linalg.norm(p)).tolist())
+    return mesh, (supports if listed is None else sorted(listed))
+
+
+class _Reference:
+    """Distance to the reference surface: the original target (triangulated) or a sphere."""
+
+    def __init__(self, scene, sphere):
+        from . import api
+        from .fem.materialise import triangulate
+
+        self.sphere = None if sphere is None else np.asarray(sphere, float)
+        if self.sphere is None:
+            _, V, _, faces = api.mesh_arrays(scene.target)
+            tri = triangulate(V, faces)
+            self.vertices, self.triangles = tri.vertices, tri.triangles
+
+    def distance(self, points):
+        points = np.asarray(points, float)
+        if self.sphere is not None:
+            return np.abs(np.linalg.norm(points - self.sphere[:3], axis=1) - self.sphere[3])
+        from .geometry import closest_points
+
+        return np.asarray(closest_points(points, self.vertices, self.triangles)[1], float)
+
+    def surface_error(self, vertices, triangles):
+        """Max distance of the vertices, edge midpoints and centroids of a triangle mesh (m)."""
+        a, b, c = (vertices[triangles[:, i]] for i in range(3))
+        samples = np.vstack([vertices, (a + b) / 2, (b + c) / 2, (c + a) / 2, (a + b + c) / 3])
+        return float(self.distance(samples).max())
+
+
+def run_one(task):
+    """Run the pipeline once with the settings of ``task`` (a plain, picklable dict).
+
+    Parameters
+    ----------
+    task : dict
+        ``scene`` (the scene as COMPAS JSON text, meshes inline), ``reference`` (None or
+        ``{"sphere": [cx, cy, cz, R]}``), and the settings of :data:`BASELINE` (``level``, ``tol``,
+        ``fit_method``, ``materialise_method``, ``materials``, iteration limits), plus ``run`` and
+        ``sweep`` (labels, passed through).
+
+    Returns
+    -------
+    dict
+        One row of the study (keys :data:`COLUMNS`): times in s, deviations relative to the span.
+    """
+    from . import api
+    from .fem import materialise as mt
+    from .fem.grouping import group_thickness
+    from .pipeline import DEFAULTS
+    from .scene import Scene
+
+    sphere = (task.get("reference") or {}).get("sphere")
+    scene0 = Scene.from_dict(json.loads(task["scene"]))
+    ref = _Reference(scene0, sphere)
+    mesh, supports = subdivide(scene0.target, scene0.supports, task["level"], sphere)
+    k = int(task["materials"] or scene0.materials)
+    tol = float(task["tol"])
+    settings = {s: dict(v) for s, v in scene0.settings.items()}
+    settings["fit"] = dict(settings.get("fit", {}), method=task["fit_method"], tol=tol, maxiter=int(task["fit_maxiter"]))
+    msettings = dict(DEFAULTS)
+    msettings.update(settings.get("materialise", {}))
+    scene = Scene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material, materials=k,
+                  settings=settings)
+    material = dict(mt.STANDARD_MEMBRANE)
+    material.update(scene.material or {})
+    bounds = tuple(map(float, msettings["bounds"]))
+
+    t0 = time.perf_counter()
+    fitted, fit_report = api.fit(scene)
+    t1 = time.perf_counter()
+    keys, V, _, faces = api.mesh_arrays(scene.target)
+    _, _, edges, _ = api.mesh_arrays(fitted)
+    forces = np.array([fitted.edge_attribute((keys[u], keys[v]), "force") for u, v in edges], dtype=float)
+    fixed = np.array([i for i, key in enumerate(keys) if fitted.vertex_attribute(key, "is_support")], dtype=int)
+    Xfit = np.array([fitted.vertex_coordinates(key) for key in keys])
+    init = mt.initial_materialisation(forces, target_vertices=V, faces=faces, edges=edges, fixed=fixed,
+                                      E=material["E"], thickness=material["thickness"], bounds=bounds,
+                                      percentile=msettings["percentile"])
+    problem = mt.MaterialiseProblem(target_vertices=V, faces=faces, fixed=fixed, E=material["E"], nu=material["nu"],
+                                    thickness=material["thickness"], area_load=scene.area_load,
+                                    membrane_density=scene.membrane_density, smoothing=msettings["smoothing"],
+                                    objective=msettings["objective"])
+    ga = task["materialise_method"] == "ga"
+    opt = mt.optimise(problem, thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
+                      bounds=bounds, method=task["materialise_method"], optimise_pressure=msettings["optimise_pressure"],
+                      maxiter=int(task["ga_generations"] if ga else task["materialise_maxiter"]), tol=tol,
+                      popsize=int(task["ga_popsize"]), seed=0)
+    t2 = time.perf_counter()
+    grouping = group_thickness(opt.relative_thickness, k, weights=problem.area)
+    grp = mt.optimise_grouped(problem, grouping.labels, group_thickness0=grouping.centres, strain0=opt.strain,
+                              pressure0=opt.pressure, bounds=bounds, optimise_pressure=msettings["optimise_pressure"],
+                              maxiter=int(task["grouped_maxiter"]), tol=tol)
+    t3 = time.perf_counter()
+
+    span = float(fit_report["span"])
+    free = np.setdiff1d(np.arange(len(keys)), fixed)
+    row = {c: task.get(c) for c in COLUMNS if c in task}
+    row.update({"materials": k, "vertices": len(keys), "faces": len(faces), "span_m": span,
+                "fit_time_s": t1 - t0, "materialise_time_s": t2 - t1, "group_time_s": t3 - t2, "total_time_s": t3 - t0})
+    for name, X in (("fit", Xfit), ("materialise", opt.vertices[: len(keys)]), ("grouped", grp.vertices[: len(keys)])):
+        d = ref.distance(X[free])
+        prefix = "" if name == "grouped" else name + "_"
+        row[prefix + "max_deviation"] = float(d.max()) / span
+        row[prefix + "mean_deviation"] = float(d.mean()) / span
+        if name == "grouped":
+            row["max_deviation_m"] = float(d.max())
+    row["surface_error"] = ref.surface_error(np.asarray(grp.vertices), problem.tri.triangles) / span
+    row.update({"fit_converged": bool(fit_report["converged"]), "materialise_converged": bool(opt.converged),
+                "grouped_converged": bool(grp.converged)})
+    return row
+
+
+# ---------------------------------------------------------------------------------------------
+# the study
+# ---------------------------------------------------------------------------------------------
+
+
+def plan(scene, *, sweeps=None, baseline=None, reference=None, quick=False, levels=None):
+    """The tasks of a study: the baseline, then one task per swept value (one setting changed).
+
+    Parameters
+    ----------
+    scene : :class:`~compas_pneuform.scene.Scene` or str
+    sweeps : dict, optional
+        ``{name: (setting, values)}``; default :data:`SWEEPS` (``quick``: levels 1 only, fewer values).
+    baseline : dict, optional
+        Overrides of :data:`BASELINE`.
+    reference : dict, optional
+        ``{"sphere": [cx, cy, cz, R]}``: measure deviations against this sphere (m).
+
+    ``sweeps``, ``baseline`` and ``reference`` not given are read from the scene's
+    ``settings["study"]`` (same keys), if it has them.
+    quick : bool
+        Use the iteration limits of :data:`QUICK`.
+    levels : list of int, optional
+        Subdivision levels of the ``resolution`` sweep (replaces its values).
+
+    Returns
+    -------
+    list of dict
+        Plain, picklable tasks for :func:`run_one`.
+    """
+    import compas
+
+    from . import api
+
+    scene = api._as_scene(scene)
+    own = scene.settings_for("study")
+    unknown = sorted(set(own) - {"sweeps", "baseline", "reference"})
+    if unknown:
+        raise InputError("settings.study.{}: unknown setting (known: baseline, reference, sweeps)".format(unknown[0]))
+    sweeps = own.get("sweeps") if sweeps is None else sweeps
+    baseline = own.get("baseline") if baseline is None else baseline
+    reference = own.get("reference") if reference is None else reference
+    if reference is not None and (set(reference) != {"sphere"} or len(reference["sphere"]) != 4):
+        raise InputError("study: reference must be {\"sphere\": [cx, cy, cz, R]} (m)")
+    base = dict(BASELINE)
+    if quick:
+        base.update(QUICK)
+    base.update(baseline or {})
+    unknown = sorted(set(base) - set(BASELINE))
+    if unknown:
+        raise InputError("study: unknown setting {!r} (known: {})".format(unknown[0], ", ".join(BASELINE)))
+    if base["materials"] is None:
+        base["materials"] = int(scene.materials)
+    if base["fit_method"] is None:
+        import inspect
+
+        from .fitting import fit_forcedensities
+
+        base["fit_method"] = inspect.signature(fit_forcedensities).parameters["method"].default
+    if sweeps is None:
+        sweeps = dict(SWEEPS)
+        if quick:
+            sweeps.update(resolution=("level", [1]), tolerance=("tol", [1e-3]), materials=("materials", [1, 6]))
+    if levels:
+        sweeps = dict(sweeps, resolution=("level", [int(v) for v in levels]))
+    text = compas.json_dumps(scene)
+    common = {"scene": text, "reference": reference}
+    tasks = [dict(common, **base, run=0, sweep="baseline")]
+    for name, sweep in sweeps.items():
+        if not (isinstance(sweep, (list, tuple)) and len(sweep) == 2 and isinstance(sweep[1], (list, tuple))):
+            raise InputError("study: sweep {!r}: expected [setting, [values...]]".format(name))
+        setting, values = sweep
+        if setting not in BASELINE:
+            raise InputError("study: sweep {!r}: unknown setting {!r}".format(name, setting))
+        for value in values:
+            if value == base[setting]:
+                continue
+            tasks.append(dict(common, **dict(base, **{setting: value}), run=len(tasks), sweep=name))
+    return tasks
+
+
+def _single_thread():
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def run_study(tasks, *, scheduler=None, workers=None, progress=True):
+    """Run tasks in parallel: a local process pool, or a Dask cluster.
+
+    Parameters
+    ----------
+    tasks : list of dict
+        From :func:`plan`.
+    scheduler : str or ``distributed.Client`` or ``distributed.LocalCluster``, optional
+        A Dask scheduler address (``tcp://host:8786``), client or cluster; default a local
+        ``ProcessPoolExecutor`` (spawned processes).
+    workers : int, optional
+        Processes of the local pool (default: the number of CPUs).
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    list of dict
+        Rows in task order.
+    """
+    from tqdm.auto import tqdm
+
+    rows = [None] * len(tasks)
+    bar = tqdm(total=len(tasks), desc="study", unit="run", disable=not progress)
+    if scheduler is None:
+        import multiprocessing
+
+        _single_thread()  # inherited by the spawned workers: deterministic single-threaded BLAS
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(run_one, t): i for i, t in enumerate(tasks)}
+            for f in as_completed(futures):
+                rows[futures[f]] = f.result()
+                bar.update(1)
+    else:
+        try:
+            from distributed import Client, as_completed as dask_completed
+        except ImportError:  # pragma: no cover
+            raise InputError("study: --scheduler needs dask.distributed (pip install compas_pneuform[dask])") from None
+        client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+        try:
+            futures = client.map(run_one, tasks, pure=False)
+            index = {f.key: i for i, f in enumerate(futures)}
+            for f in dask_completed(futures):
+                rows[index[f.key]] = f.result()
+                bar.update(1)
+        finally:
+            if client is not scheduler:
+                client.close()
+    bar.close()
+    return rows
+
+
+def write_results(rows, outdir, *, title="Study", inputs=()):
+    """Write ``study.csv``, ``study.md`` and ``study.png`` into ``outdir`` (atomically).
+
+    Returns
+    -------
+    dict
+        The paths written and the plotted data (see :func:`compas_pneuform.study_plot.plot_study`).
+    """
+    from . import io
+    from .study_plot import plot_study
+
+    os.makedirs(outdir, exist_ok=True)
+    paths = {name: os.path.join(outdir, "study." + name) for name in ("csv", "md", "png")}
+    io.write_text_atomic(to_csv(rows), paths["csv"], inputs=inputs)
+    io.write_text_atomic(to_markdown(rows, title=title), paths["md"], inputs=inputs)
+    plotted = plot_study(rows, paths["png"], title=title, inputs=inputs)
+    return {"files": paths, "plotted": plotted}
+
+
+def _fmt(value):
+    if isinstance(value, float):
+        return repr(value)
+    return "" if value is None else str(value)
+
+
+def to_csv(rows):
+    """The rows as CSV text (columns :data:`COLUMNS`; floats written exactly, with ``repr``)."""
+    lines = [",".join(COLUMNS)]
+    lines += [",".join(_fmt(row.get(c)) for c in COLUMNS) for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def read_csv(path):
+    """Rows of a ``study.csv`` (numbers as float/int, booleans as bool)."""
+    import csv
+
+    def parse(v):
+        if v in ("True", "False"):
+            return v == "True"
+        for cast in (int, float):
+            try:
+                return cast(v)
+            except ValueError:
+                pass
+        return v if v != "" else None
+
+    with open(path, newline="") as f:
+        return [{k: parse(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def to_markdown(rows, *, title="Study"):
+    """A Markdown table of the runs: settings, stage times (s) and deviations (% of span)."""
+    head = ["run", "sweep", "level", "tol", "fit", "materialise", "k", "vertices", "fit s", "materialise s",
+            "group s", "total s", "fit max %", "max %", "mean %", "surface error %", "converged (fit/mat/grp)"]
+    out = ["## " + title, "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    yn = lambda b: "y" if b else "n"  # noqa: E731
+    for r in rows:
+        cells = [r["run"], r["sweep"], r["level"], "{:.0e}".format(r["tol"]), r["fit_method"], r["materialise_method"],
+                 r["materials"], r["vertices"]]
+        cells += ["{:.1f}".format(r[c]) for c in ("fit_time_s", "materialise_time_s", "group_time_s", "total_time_s")]
+        cells += ["{:.3g}".format(100 * r[c]) for c in ("fit_max_deviation", "max_deviation", "mean_deviation", "surface_error")]
+        cells.append("/".join(yn(r[c]) for c in ("fit_converged", "materialise_converged", "grouped_converged")))
+        out.append("| " + " | ".join(str(c) for c in cells) + " |")
+    out += ["", "Deviations: max / mean distance of the free target vertices of the grouped, inflated membrane "
+            "to the reference surface, in % of the span; surface error: the largest distance of its vertices, "
+            "edge midpoints and triangle centroids. Times: wall clock per stage (s)."]
+    return "\n".join(out) + "\n"
+
+
+def refinement_rate(rows, column="surface_error"):
+    """Observed order p of ``column`` under refinement (h halves per level): least squares of
+    log2(error) against level over the baseline and resolution rows; returns (levels, errors, p)."""
+    pts = sorted({(r["level"], r[column]) for r in rows if r["sweep"] in ("baseline", "resolution")})
+    levels = np.array([p[0] for p in pts], float)
+    errors = np.array([p[1] for p in pts], float)
+    p = float(-np.polyfit(levels, np.log2(errors), 1)[0]) if len(pts) > 1 else float("nan")
+    return levels.tolist(), errors.tolist(), p
+
+
+def main(args):
+    """The ``pneuform study`` handler (see :mod:`compas_pneuform.cli`); returns the exit code."""
+    from .io import _same_file
+    from .scene import Scene
+
+    scene = Scene.from_json(args.scene)
+    outdir = os.fspath(args.output)
+    for name in ("csv", "md", "png"):
+        out = os.path.join(outdir, "study." + name)
+        if os.path.exists(out) and any(_same_file(out, src) for src in scene.sources):
+            raise InputError("{}: refusing to overwrite an input file; choose another output folder".format(out))
+    baseline = None
+    if args.set:
+        baseline = {}
+        for item in args.set:
+            key, sep, value = item.partition("=")
+            if not sep:
+                raise InputError("--set {}: expected KEY=VALUE".format(item))
+            try:
+                baseline[key.strip()] = json.loads(value)
+            except ValueError:
+                baseline[key.strip()] = value
+    tasks = plan(scene, quick=args.quick, levels=args.levels, baseline=baseline)
+    rows = run_study(tasks, scheduler=args.scheduler, workers=args.workers, progress=True)
+    title = os.path.splitext(os.path.basename(args.scene))[0].replace(".scene", "")
+    written = write_results(rows, outdir, title=title, inputs=scene.sources)
+    levels, errors, p = refinement_rate(rows)
+    print("pneuform study: {} runs -> {}".format(len(rows), ", ".join(written["files"].values())))
+    if len(levels) > 1:
+        print("pneuform study: surface error (% of span) by level {}: {}; observed order {:.2f}".format(
+            levels, ", ".join("{:.4g}".format(100 * e) for e in errors), p))
+    return 0
