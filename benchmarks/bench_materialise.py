@@ -2,8 +2,9 @@
 
     python benchmarks/bench_materialise.py [--scene data/barrel_vault.scene.json] [--generations 20]
 
-Both start from the same initial materialisation of the same fit (eqs 15-17) and minimise the
-same objective (eq 18) with the same FEM. The adjoint optimiser moves every face thickness, r and
+All start from the same initial materialisation of the same fit (eqs 15-17) and minimise the
+same objective (eq 18) with the same FEM, the paper's parametrisation (rest shape = target scaled
+by r); a third row adds the free rest shape (beyond the paper) for reference. The adjoint optimiser moves every face thickness, r and
 p with exact gradients; the genetic algorithm (scipy's differential evolution, the paper's kind of
 optimiser) moves a reduced set (a smooth multiplicative thickness field of six plan polynomials,
 r and p) because per-face variables are out of its reach. Printed: max deviation reached (m and %
@@ -61,6 +62,9 @@ def main(argv=None):
     adj = mt.optimise(problem(), thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
                       method="adjoint", maxiter=args.maxiter, callback=cb)
     rows.append(("adjoint L-BFGS-B", adj))
+    free = mt.optimise(problem(), thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
+                       method="adjoint", maxiter=args.maxiter, free_rest=True)
+    rows.append(("adjoint L-BFGS-B, free rest shape", free))
     ga = mt.optimise(problem(), thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
                      method="ga", maxiter=args.generations, popsize=args.popsize)
     rows.append(("genetic (differential evolution)", ga))
@@ -69,11 +73,12 @@ def main(argv=None):
     print()
     print("| optimiser | variables | max deviation (m) | % of span | objective | FEM solves | time (s) |")
     print("|---|---|---|---|---|---|---|")
-    nvar = {"adjoint L-BFGS-B": len(faces) + 2, "genetic (differential evolution)": 6 + 2}
+    nvar = {"adjoint L-BFGS-B": len(faces) + 2, "genetic (differential evolution)": 6 + 2,
+            "adjoint L-BFGS-B, free rest shape": len(faces) + 2 + 3 * (len(V) + sum(len(f) > 3 for f in faces))}
     for name, r in rows:
         print("| {} | {} | {:.4g} | {:.3f} | {:.4g} | {} | {:.1f} |".format(
             name, nvar[name], r.max_deviation, 100 * r.max_deviation / span, r.objective, r.nfev, r.time_s))
-    reach = next((tt for tt, f in trace if f <= ga.objective), None)
+    reach = next((tt for tt, f in trace if f <= ga.objective), None)  # trace of the first (paper) adjoint run
     if reach is not None:
         print("\nadjoint reached the GA's final objective after {:.1f} s ({:.0f}x faster)".format(reach, ga.time_s / max(reach, 1e-9)))
     else:

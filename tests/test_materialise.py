@@ -112,3 +112,131 @@ def test_missing_edge_is_named():
     V, F, E, _ = grid(2, 1)
     with pytest.raises(InputError, match="not an edge"):
         mt.membrane_forces(V, F, E[1:], np.ones(len(E) - 1))
+
+
+# ---------------------------------------------------------------------------------------------
+# with the FEM: adjoint gradients against central differences, and an analytic inflation
+# ---------------------------------------------------------------------------------------------
+
+
+def pillow(n=4, L=4.0, h=0.8):
+    return grid(n, n, L / n, L / n, z=lambda x, y: h * (1 - (2 * x / L - 1) ** 2) * (1 - (2 * y / L - 1) ** 2))
+
+
+def problem(objective, smoothing=1e-2, **kw):
+    V, F, _, B = pillow()
+    return mt.MaterialiseProblem(target_vertices=V, faces=F, fixed=B, E=5e7, nu=0.38, thickness=2e-3,
+                                 area_load=313.92, smoothing=smoothing, objective=objective, tol=1e-13, **kw)
+
+
+def central(f, x, h):
+    return (f(x + h) - f(x - h)) / (2 * h)
+
+
+@pytest.mark.parametrize("objective", ["surface", "vertex"])
+@pytest.mark.parametrize("free_rest", [False, True])
+def test_adjoint_gradient_matches_central_differences(objective, free_rest):
+    pb = problem(objective)
+    rng = np.random.default_rng(3)
+    tau = rng.uniform(0.3, 1.1, len(pb.faces))
+    c, p = 0.03, 800.0
+    off = rng.normal(0.0, 0.01, pb.target.shape) if free_rest else None
+    ev = pb.evaluate(tau, c, p, offset=off)
+    base = ev.vertices.copy()
+
+    def f(t=tau, cc=c, pp=p, o=off):
+        pb._x, pb._params = base.copy(), None  # every difference starts from the same equilibrium
+        return pb.evaluate(t, cc, pp, offset=o, gradient=False).objective
+
+    def unit(n, j):
+        e = np.zeros(n)
+        e[j] = 1.0
+        return e
+
+    checks = [(ev.grad_strain, central(lambda x: f(cc=x), c, 1e-6)),
+              (ev.grad_pressure, central(lambda x: f(pp=x), p, 1e-2))]
+    for j in (0, 5, 11):
+        e = unit(len(tau), j)
+        checks.append((ev.grad_thickness[j], central(lambda s: f(t=tau + s * e), 0.0, 1e-5)))
+    if free_rest:
+        for j in (4, 40, 3 * len(pb.target) - 1):
+            e = unit(off.size, j).reshape(off.shape)
+            checks.append((ev.grad_rest.flat[j], central(lambda s: f(o=off + s * e), 0.0, 1e-6)))
+    for analytic, fd in checks:
+        assert analytic == pytest.approx(fd, rel=1e-6)
+
+
+def test_grouped_chain_rule_of_the_scaled_objective():
+    """The optimiser's own objective (scaled variables, tau = G g) against central differences."""
+    pb = problem("surface")
+    labels = np.arange(len(pb.faces)) % 3
+    G = sp.csr_matrix((np.ones(len(labels)), (np.arange(len(labels)), labels)), shape=(len(labels), 3))
+    fun = mt._Scaled(pb, G, 0.03, 800.0, fix_pressure=False, free_rest=False)
+    z = np.array([0.4, 0.7, 1.0, 1.1, 0.9])
+    f0, g = fun(z)
+    base = pb._x.copy()
+    for j in range(len(z)):
+        e = np.zeros_like(z)
+        e[j] = 1e-6
+
+        def fz(s):
+            pb._x, pb._params = base.copy(), None
+            fun.best_x = None
+            return fun(z + s * e / 1e-6)[0]
+
+        assert g[j] == pytest.approx(central(fz, 0.0, 1e-6), rel=1e-6)
+
+
+def spherical_cap(R=5.0, half_angle=0.6, n=6):
+    """Quad mesh of a spherical cap (radius R) over a square grid in the angles, boundary fixed."""
+    u = np.linspace(-half_angle, half_angle, n + 1)
+    V = []
+    for b in u:
+        for a in u:
+            d = np.array([np.tan(a), np.tan(b), 1.0])
+            V.append(R * d / np.linalg.norm(d))
+    V = np.array(V) - [0.0, 0.0, R * np.cos(half_angle)]
+    idx = lambda i, j: j * (n + 1) + i  # noqa: E731
+    F = [[idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)] for j in range(n) for i in range(n)]
+    B = [idx(i, j) for j in range(n + 1) for i in range(n + 1) if i in (0, n) or j in (0, n)]
+    return V, F, np.array(B)
+
+
+def test_optimiser_recovers_the_analytic_rest_scale_of_a_pressurised_sphere():
+    """A spherical membrane of rest radius R0 under pressure p stretches equibiaxially by lambda with
+    p = E t (lambda - 1/lambda) / ((1 - nu) R0) (SVK). For a cap of the sphere R = lambda R0, uniform
+    thickness and the rim held on the sphere, the best rest scale is therefore r = 1 / lambda."""
+    from scipy.optimize import brentq
+
+    R, E, nu, t, p = 5.0, 5e7, 0.38, 2e-3, 800.0
+    lam = brentq(lambda l: E * t * (l - 1 / l) / ((1 - nu) * R / l) - p, 1.0 + 1e-9, 2.0)
+    errors = []
+    for n in (4, 8, 16):
+        V, F, B = spherical_cap(R=R, n=n)
+        pb = mt.MaterialiseProblem(target_vertices=V, faces=F, fixed=B, E=E, nu=nu, thickness=t, smoothing=0.0,
+                                   objective="vertex", tol=1e-12)
+        res = mt.optimise_grouped(pb, np.zeros(len(F), dtype=int), group_thickness0=[1.0], strain0=0.5 * (lam - 1),
+                                  pressure0=p, bounds=(1.0 - 1e-12, 1.0), optimise_pressure=False, maxiter=100)
+        assert res.converged
+        errors.append(abs(res.strain / (lam - 1) - 1))  # relative error of the strain c = 1/r - 1
+    # second-order convergence of the discretisation towards the analytic r = 1 / lambda
+    assert errors[0] / errors[1] > 3.0 and errors[1] / errors[2] > 3.0
+    assert errors[2] < 0.015
+    assert res.max_deviation < 2e-5 * R
+
+
+def test_optimise_reduces_the_deviation_and_the_ga_runs():
+    V, F, E, B = pillow()
+    pb = mt.MaterialiseProblem(target_vertices=V, faces=F, fixed=B, E=5e7, nu=0.38, thickness=2e-3, area_load=313.92)
+    forces = np.full(len(E), 1000.0)
+    init = mt.initial_materialisation(forces, target_vertices=V, faces=F, edges=E, fixed=B, E=5e7, thickness=2e-3)
+    d0 = pb.surface_deviation(pb.evaluate(init.relative_thickness, init.strain, 800.0, gradient=False).vertices).max()
+    adj = mt.optimise(pb, thickness0=init.relative_thickness, strain0=init.strain, pressure0=800.0, maxiter=40)
+    assert adj.max_deviation < 0.5 * d0
+    assert np.all((adj.relative_thickness >= 0.12) & (adj.relative_thickness <= 1.2))
+    assert 400.0 - 1e-9 <= adj.pressure <= 3200.0 + 1e-9 * 3200
+    ga = mt.optimise(pb, thickness0=init.relative_thickness, strain0=init.strain, pressure0=800.0, method="ga",
+                     maxiter=2, popsize=3)
+    assert ga.method == "ga" and ga.nfev > 10 and ga.max_deviation <= d0 + 1e-12
+    with pytest.raises(InputError, match="method"):
+        mt.optimise(pb, thickness0=init.relative_thickness, strain0=init.strain, pressure0=800.0, method="pso")

@@ -146,15 +146,15 @@ def _check_setting(name, value, default):
         return
     if isinstance(default, bool):
         ok = isinstance(value, bool)
-    elif isinstance(default, (int, float)):
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
-        if ok and isinstance(default, int) and not isinstance(default, bool):
-            ok = float(value).is_integer() and value >= 0
+    elif isinstance(default, int):
+        ok = isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 10 ** 9
+    elif isinstance(default, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) <= 1e300
     elif isinstance(default, str):
         ok = isinstance(value, str)
     elif isinstance(default, (tuple, list)):
         ok = isinstance(value, (tuple, list)) and len(value) == len(default) and all(
-            v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)) for v in value)
+            v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= 1e300) for v in value)
     else:
         ok = True
     if not ok:

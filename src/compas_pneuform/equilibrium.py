@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from scipy.sparse import coo_matrix
 from scipy.sparse.linalg import splu
 
 from .errors import ConvergenceError, InputError, NoEquilibriumError
@@ -66,7 +67,7 @@ def _det_sign(lu):
 
 
 def _factor_spd(A):
-    return splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    return splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
 
 @dataclass
@@ -130,7 +131,9 @@ class FDMData:
             raise InputError("no fixed vertices (supports): the equilibrium is undetermined")
         if fixed.min() < 0 or fixed.max() >= n:
             raise InputError(f"fixed vertex index outside 0..{n - 1}")
-        free = np.setdiff1d(np.arange(n), fixed)
+        mask = np.ones(n, bool)
+        mask[fixed] = False
+        free = np.flatnonzero(mask)
         degree = np.bincount(e.ravel(), minlength=n)
         lonely = free[degree[free] == 0]
         if len(lonely):
@@ -153,7 +156,6 @@ class FDMData:
         keep = (rows >= 0) & (cols >= 0)
         self._d_rows, self._d_cols = rows[keep], cols[keep]
         self._d_sign, self._d_edge = sign[keep], ids[keep]
-        self._dpat = SparsePattern(self._d_rows, self._d_cols, (nf, nf))
         self.loads = FaceLoads(self.faces, n) if len(self.faces) else None
         self._kpat = None
 
@@ -185,9 +187,10 @@ class FDMData:
 
     @property
     def D(self):
-        """The free-free force density matrix C_N^T Q C_N (CSR, nf x nf)."""
+        """The free-free force density matrix C_N^T Q C_N (CSC, nf x nf)."""
         if self._D is None:
-            self._D = self._dpat.matrix(self._dvals)
+            nf = len(self.free)
+            self._D = coo_matrix((self._dvals, (self._d_rows, self._d_cols)), shape=(nf, nf)).tocsc()
         return self._D
 
     # ------------------------------------------------------------------ residuals
@@ -230,7 +233,8 @@ class FDMData:
                 raise InputError(f"point_loads must be a finite ({len(self.xyz)}, 3) array")
         if not (np.isfinite(pressure) and np.isfinite(area_load)):
             raise InputError("pressure and area_load must be finite numbers")
-        geometric = self.loads is not None and (pressure != 0.0 or area_load != 0.0)
+        # (no free vertex: nothing moves, the supports carry the loads)
+        geometric = self.loads is not None and (pressure != 0.0 or area_load != 0.0) and len(self.free) > 0
         # linear solve: loads independent of the geometry (also the start of continuation)
         x = self.xyz.copy()
         xf = x.copy()
@@ -282,9 +286,12 @@ class FDMData:
                 dlam *= 1.5
                 continue
             if not continuation:
+                # residual (N) of the last accepted state under the load that failed
+                rfail = float(np.abs(self._free_residual(state.x, target * pressure, target * area_load,
+                                                         point_loads)[0]).max())
                 raise ConvergenceError(
                     f"Newton did not converge for pressure {pressure:g} Pa / area load {area_load:g} N/m^2 "
-                    f"(try continuation=True)", iterations=iterations)
+                    f"(residual {rfail:.3g} N; try continuation=True)", iterations=iterations, residual=rfail)
             dlam *= 0.5
             if dlam < MIN_LOAD_STEP * max(state.lam, 0.01):
                 what, val = ("pressure", pressure) if pressure else ("area load", area_load)
@@ -346,9 +353,10 @@ class FDMData:
         reactions = np.zeros_like(x)
         reactions[self.fixed] = full[self.fixed]
         lengths = np.linalg.norm(x[self.edges[:, 0]] - x[self.edges[:, 1]], axis=1)
-        converged = residual <= max(tol * self._scale(x, P), 1e-12 * self._scale(x, P))
-        res = EquilibriumResult(x, self.q * lengths, lengths, reactions, residual, int(iterations), int(steps),
-                                bool(converged))
+        forces = self.q * lengths
+        scale = max(float(np.abs(forces).max()), float(np.abs(P).max()), 1e-300)
+        converged = residual <= max(tol, 1e-12) * scale
+        res = EquilibriumResult(x, forces, lengths, reactions, residual, int(iterations), int(steps), bool(converged))
         return (res, state) if return_state else res
 
     # ------------------------------------------------------------------ sensitivities

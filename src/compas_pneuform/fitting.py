@@ -38,7 +38,6 @@ from .errors import ConvergenceError, InputError, NoEquilibriumError
 from .geometry import TriangleSurface
 
 __all__ = ["FitResult", "fit_forcedensities"]
-_DEBUG = False
 
 
 class FitResult(NamedTuple):
@@ -229,8 +228,8 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
     problem = _Problem(data, surface, tv, objective, loads)
     sbounds = (np.log(lo), np.inf if hi is None else np.log(hi))
 
+    span = float(np.linalg.norm(tv.max(0) - tv.min(0)))
     if q0 is None:
-        span = float(np.linalg.norm(tv.max(0) - tv.min(0)))
         intensity = abs(pressure) + abs(area_load)
         if point_loads is not None:
             intensity += float(np.abs(point_loads).sum()) / max(span ** 2, 1e-300)
@@ -252,18 +251,21 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
         from tqdm.auto import tqdm
 
         bar = tqdm(total=maxiter, desc="fit q", unit="it")
-    best = {"f": np.inf, "s": np.log(q), "size": len(problem.residuals(res0.vertices)[0])}
+    best = {"f": np.inf, "s": np.log(q), "size": len(problem.residuals(res0.vertices)[0]), "g": np.ones(m)}
 
     def fun(s):
         qq = np.exp(s)
         try:
             f, g, _ = problem.value_and_grad(qq)
         except (NoEquilibriumError, ConvergenceError):
+            # no equilibrium (e.g. above the pressure ceiling): a high value makes the line search
+            # step back; the last gradient keeps the optimiser from reading a stationary point
             problem.x = None
-            return 1e3 * max(best["f"] / fscale, 1.0), np.zeros_like(s)
+            return 1e3 * max(best["f"] / fscale, 1.0), best["g"]
+        best["g"] = g * qq / fscale
         if f < best["f"]:
             best["f"], best["s"] = f, s.copy()
-        return f / fscale, g * qq / fscale
+        return f / fscale, best["g"]
 
     def after_iteration(s):
         history.append(best["f"])
@@ -274,7 +276,9 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
             callback(len(history), np.exp(s), best["f"])
 
     if method == "lm":
-        converged, iterations = _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteration)
+        # f small enough: RMS residual below tol * span (the model is then exact to rounding)
+        fsmall = best["size"] * (tol * span) ** 2
+        converged, iterations = _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteration, fsmall)
     elif method == "lbfgsb":
         r = minimize(fun, np.log(q), jac=True, method="L-BFGS-B", bounds=[sbounds] * m, callback=after_iteration,
                      options={"maxiter": maxiter, "ftol": tol, "gtol": tol, "maxcor": 20})
@@ -323,7 +327,7 @@ def _gradient_descent(problem, q, lo, hi, maxiter, tol, step, best, after_iterat
 
 
 
-def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteration):
+def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteration, fsmall):
     """Levenberg-Marquardt on s = log q with one sparse KKT solve per step (no dense Jacobian).
 
     The step minimises ``||r + J_x dx||^2 + mu ||ds||^2`` subject to the linearised equilibrium
@@ -345,7 +349,6 @@ def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteratio
 
     res, state, r, U = evaluate(s)
     f = float(r @ r)
-    f_first = f
     best["f"], best["s"] = f, s.copy()
     mu, nu = None, 2.0
     for it in range(1, maxiter + 1):
@@ -396,7 +399,6 @@ def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteratio
                 rho = (f - fn) / predicted if predicted > 0 else -1.0
             else:
                 fn, rho = np.inf, -1.0
-            if _DEBUG: print("it", it, "mu %.2e rho %.3f f %.3e fn %.3e pred %.3e" % (mu, rho, f, fn, predicted if sol is not None else 0))
             if rho > 1e-4 and fn < f:
                 mu *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
@@ -404,13 +406,13 @@ def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteratio
             mu *= nu
             nu *= 2.0
         else:
-            return f <= 1e-24 * f_first, it - 1
+            return f <= fsmall, it - 1
         step = float(np.abs(snew - s).max())
         decrease = f - fn
         s, res, state, r, U, f = snew, res_n, state_n, r_n, U_n, fn
         best["f"], best["s"] = f, s.copy()
         after_iteration(s)
-        if decrease <= tol * f or step <= tol or f <= 1e-24 * f_first:
+        if decrease <= tol * f or step <= tol or f <= fsmall:
             return True, it
     return False, maxiter
 

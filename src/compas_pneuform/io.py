@@ -220,7 +220,7 @@ def _read_meshio(path):
         raise InputError("{}: file not found".format(path))
     try:
         m = meshio.read(path)
-    except Exception as e:  # meshio raises many kinds of errors for bad files
+    except (Exception, SystemExit) as e:  # meshio raises many kinds of errors (and sys.exit) for bad files
         raise InputError("{}: cannot read mesh ({}: {})".format(path, type(e).__name__, e)) from None
     flags = None
     for name in SUPPORT_FLAGS:

@@ -39,6 +39,7 @@ import numpy as np
 from compas.datastructures import Mesh
 
 from . import io
+from .errors import PneuformError
 from .errors import SceneError
 from .fem import materialise as mt
 from .fem.cables import cable_net
@@ -52,6 +53,7 @@ DEFAULTS = {
     "smoothing": 1e-3,
     "rest": "free",
     "rest_smoothing": 1e-2,
+    "rest_bound": 3.0,
     "method": "adjoint",
     "maxiter": 300,
     "grouped_maxiter": 100,
@@ -234,6 +236,7 @@ def run(scene, outdir, *, progress=False, method=None):
     pressure_bounds = tuple(float(b) * scene.pressure for b in settings["pressure_bounds"])
     bkw = {"strain_bounds": tuple(map(float, settings["strain_bounds"])),
            "deviation_tol": float(settings["deviation_tol"]) * span,
+           "rest_bound": float(settings["rest_bound"]),
            "pressure_bounds": pressure_bounds if scene.pressure else None}
     ev0 = problem.evaluate(init.relative_thickness, init.strain, scene.pressure, gradient=False)
     d0 = problem.surface_deviation(ev0.vertices)
@@ -252,13 +255,22 @@ def run(scene, outdir, *, progress=False, method=None):
     # -- grouping into k materials -----------------------------------------------------------
     k = int(scene.materials)
     grouping = group_thickness(opt.relative_thickness, k, weights=problem.area)
-    before = problem.evaluate(grouping.centres[grouping.labels], opt.strain, opt.pressure, offset=opt.rest_offset,
-                              gradient=False)
-    d_before = problem.surface_deviation(before.vertices)
-    grp = mt.optimise_grouped(problem, grouping.labels, group_thickness0=grouping.centres, strain0=opt.strain,
-                              pressure0=opt.pressure, bounds=bounds, optimise_pressure=settings["optimise_pressure"],
-                              maxiter=settings["grouped_maxiter"], tol=settings["tol"], free_rest=free_rest,
-                              offset0=opt.rest_offset, **bkw)
+    try:
+        before = problem.evaluate(grouping.centres[grouping.labels], opt.strain, opt.pressure, offset=opt.rest_offset,
+                                  gradient=False)
+        d_before = float(problem.surface_deviation(before.vertices).max())
+    except PneuformError:  # the grouped membrane at the ungrouped r, p has no equilibrium
+        d_before = None
+    gkw = dict(group_thickness0=grouping.centres, strain0=opt.strain, pressure0=opt.pressure, bounds=bounds,
+               optimise_pressure=settings["optimise_pressure"], maxiter=settings["grouped_maxiter"], tol=settings["tol"])
+    try:
+        grp = mt.optimise_grouped(problem, grouping.labels, free_rest=free_rest, offset0=opt.rest_offset, **gkw, **bkw)
+    except PneuformError:
+        if not free_rest:
+            raise
+        # no equilibrium at the start of the grouped stage: fall back to the paper's scaled rest shape
+        say("grouped stage with the free rest shape found no start equilibrium; using the scaled rest shape")
+        grp = mt.optimise_grouped(problem, grouping.labels, free_rest=False, **gkw, **bkw)
     say("grouped ({} materials): max deviation {:.4g} m".format(len(grouping.centres), grp.max_deviation))
 
     # -- outputs ------------------------------------------------------------------------------
@@ -302,8 +314,8 @@ def run(scene, outdir, *, progress=False, method=None):
         "group_thickness": [float(g) for g in grp.group_thickness],
         "group_thickness_m": [float(g) * material["thickness"] for g in grp.group_thickness],
         "group_area": [float(problem.area[grouping.labels == j].sum()) for j in range(len(grouping.centres))],
-        "max_deviation_before_reoptimisation": float(d_before.max()),
-        "max_deviation_ratio_before_reoptimisation": float(d_before.max()) / span if span > 0 else None,
+        "max_deviation_before_reoptimisation": d_before,
+        "max_deviation_ratio_before_reoptimisation": d_before / span if (span > 0 and d_before is not None) else None,
     })
     report = {
         "fit": fit_report,

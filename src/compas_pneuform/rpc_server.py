@@ -67,13 +67,26 @@ class PneuformService(Dispatcher):
             if module != MODULE or function not in rpc.SERVED:
                 raise LookupError("{!r} is not a function of {} (available: {})".format(
                     name, MODULE, ", ".join(rpc.SERVED)))
-            idict = json.loads(args[0], cls=DataDecoder)
+            idict = _decode(args[0])
             odict["data"] = getattr(rpc, function)(*idict.get("args", ()), **idict.get("kwargs", {}))
             return json.dumps(odict, cls=DataEncoder)
         except Exception as error:  # the server must answer and keep serving whatever happens
             odict["data"] = None
             odict["error"] = _describe(error)
         return json.dumps(odict, cls=DataEncoder)
+
+
+def _decode(text):
+    """The request's ``{"args", "kwargs"}``; COMPAS data that does not decode is an InputError."""
+    from compas_pneuform.errors import InputError
+
+    try:
+        return json.loads(text, cls=DataDecoder)
+    except json.JSONDecodeError:
+        raise
+    except Exception as error:  # e.g. a {"dtype": ...} object whose data compas cannot rebuild
+        raise InputError("request: the arguments are not valid COMPAS JSON data ({}: {})".format(
+            type(error).__name__, " ".join(str(error).split()))) from None
 
 
 def _describe(error):

@@ -321,7 +321,7 @@ def _single_thread():
         os.environ.setdefault(var, "1")
 
 
-def run_study(tasks, *, scheduler=None, workers=None, progress=True):
+def run_study(tasks, *, scheduler=None, workers=None, progress=True, on_row=None):
     """Run tasks in parallel: a local process pool, or a Dask cluster.
 
     Parameters
@@ -335,6 +335,8 @@ def run_study(tasks, *, scheduler=None, workers=None, progress=True):
         Processes of the local pool (default: the number of CPUs).
     progress : bool
         Show a tqdm progress bar.
+    on_row : callable, optional
+        ``on_row(rows_done)`` after each finished run (the finished rows in task order).
 
     Returns
     -------
@@ -345,6 +347,13 @@ def run_study(tasks, *, scheduler=None, workers=None, progress=True):
 
     rows = [None] * len(tasks)
     bar = tqdm(total=len(tasks), desc="study", unit="run", disable=not progress)
+
+    def done(i, row):
+        rows[i] = row
+        bar.update(1)
+        if on_row is not None:
+            on_row([r for r in rows if r is not None])
+
     if scheduler is None:
         import multiprocessing
 
@@ -352,8 +361,7 @@ def run_study(tasks, *, scheduler=None, workers=None, progress=True):
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = {pool.submit(run_one, t): i for i, t in enumerate(tasks)}
             for f in as_completed(futures):
-                rows[futures[f]] = f.result()
-                bar.update(1)
+                done(futures[f], f.result())
     else:
         try:
             from distributed import Client, as_completed as dask_completed
@@ -364,8 +372,7 @@ def run_study(tasks, *, scheduler=None, workers=None, progress=True):
             futures = client.map(run_one, tasks, pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
             for f in dask_completed(futures):
-                rows[index[f.key]] = f.result()
-                bar.update(1)
+                done(index[f.key], f.result())
         finally:
             if client is not scheduler:
                 client.close()
@@ -475,7 +482,12 @@ def main(args):
             except ValueError:
                 baseline[key.strip()] = value
     tasks = plan(scene, quick=args.quick, levels=args.levels, baseline=baseline)
-    rows = run_study(tasks, scheduler=args.scheduler, workers=args.workers, progress=True)
+    from . import io
+
+    os.makedirs(outdir, exist_ok=True)
+    partial = os.path.join(outdir, "study.csv")  # rewritten after every run: a long study can be followed
+    rows = run_study(tasks, scheduler=args.scheduler, workers=args.workers, progress=True,
+                     on_row=lambda done: io.write_text_atomic(to_csv(done), partial, inputs=scene.sources))
     title = os.path.splitext(os.path.basename(args.scene))[0].replace(".scene", "")
     written = write_results(rows, outdir, title=title, inputs=scene.sources)
     levels, errors, p = refinement_rate(rows)

@@ -40,7 +40,7 @@ DUPLICATE_TOL = 1e-9
 def face_quality(vertices, faces):
     """Shape quality of polygon faces: ``2 |N| / L^2`` (``N`` vector area, ``L`` longest edge).
 
-    1.0 for a right isosceles triangle, 0.87 for an equilateral one, 2.0 for a square; a
+    0.5 for a right isosceles triangle, 0.87 for an equilateral one, 2.0 for a square; a
     sliver of height ``h`` over its longest edge ``L`` has ``h / L``; 0 for a degenerate face.
 
     Parameters
@@ -57,7 +57,7 @@ def face_quality(vertices, faces):
     >>> import numpy as np
     >>> v = np.array([[0, 0, 0], [1, 0, 0], [0.5, 1e-3, 0], [0, 1, 0]], float)
     >>> face_quality(v, [[0, 1, 2], [0, 1, 3]]).round(6).tolist()
-    [0.001, 0.707107]
+    [0.001, 0.5]
     """
     x = np.asarray(vertices, dtype=float)
     out = np.empty(len(faces))

@@ -107,11 +107,12 @@ def test_load_stepping_recovers_what_a_full_newton_step_cannot(disk):
     V, E, fixed, F = disk
     q = np.full(len(E), Q)
     p = 0.97 * 2 * Q / A * 0.98
-    with pytest.raises((ConvergenceError, NoEquilibriumError)) as info:
+    with pytest.raises(ConvergenceError, match="did not converge") as info:
         solve_equilibrium(vertices=V, edges=E, fixed=fixed, forcedensities=q, faces=F, pressure=p, continuation=False,
                           maxiter=3)
-    if isinstance(info.value, ConvergenceError):
-        assert info.value.iterations is not None
+    assert isinstance(info.value, ConvergenceError)  # Newton failed; it is not a ceiling
+    assert info.value.iterations > 0
+    assert info.value.residual is not None and np.isfinite(info.value.residual) and info.value.residual > 0
     r = solve_equilibrium(vertices=V, edges=E, fixed=fixed, forcedensities=q, faces=F, pressure=p, maxiter=3)
     assert r.load_steps > 1
     _check_equilibrium(r, V, E, fixed, q, F, pressure=p)
@@ -164,3 +165,12 @@ def test_bad_arrays_are_named_input_errors():
         solve_equilibrium(vertices=V, forcedensities=np.r_[np.inf, np.ones(len(E) - 1)], **kw)
     with pytest.raises(InputError, match="finite"):
         solve_equilibrium(vertices=V, forcedensities=np.ones(len(E)), **dict(kw, pressure=np.nan))
+
+
+def test_every_vertex_fixed_under_pressure_returns_the_reactions():
+    """Nothing to solve: the supports carry the pressure (reactions balance p * N), no crash."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0.0]])
+    r = solve_equilibrium(vertices=V, edges=[[0, 1], [1, 2], [2, 0]], fixed=[0, 1, 2], forcedensities=[1.0, 1.0, 1.0],
+                          faces=[[0, 1, 2]], pressure=10.0)
+    assert r.converged and np.allclose(r.vertices, V)
+    assert r.reactions[:, 2].sum() == pytest.approx(-10.0 * 0.5)

@@ -8,6 +8,7 @@ from scipy.optimize import brentq
 
 from compas_pneuform.errors import ConvergenceError, InputError
 from compas_pneuform.fem.membrane import simulate_membrane
+from compas_pneuform.validation import check_mesh
 
 E, NU = 1.0e6, 0.3  # Pa, -
 
@@ -96,9 +97,12 @@ def test_thickness_out_of_bounds_is_refused(t):
 
 
 def fan(height):
-    """A unit square fan around (0.5, 0.5) with vertex 5 at (0.5, -height): triangle (0, 5, 1) is a sliver."""
-    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 0], [0.5, -height, 0]], float)
-    T = np.array([[0, 5, 4], [5, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4], [0, 5, 1]])
+    """A unit square fan around (0.5, 0.5) with vertex 5 at (0.5, height): triangle (0, 1, 5) on the
+    fixed edge (0, 1) is a sliver (consistently oriented, normals +z)."""
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 0], [0.5, height, 0]], float)
+    T = np.array([[0, 5, 4], [5, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4], [0, 1, 5]])
+    if height > 0:
+        check_mesh(V, T.tolist())
     return V, T
 
 
@@ -115,11 +119,75 @@ def test_moderate_sliver_converges():
     assert r.vertices[4, 2] > 0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "the FEM's default tol=1e-10 is below the round-off floor of a mesh with a 1e-3 sliver: Newton stalls "
-    "at |r| = 3.6e-9 N (tol * scale ~ 1e-9 N) and every load step is rejected (ConvergenceError after 550 "
-    "iterations); with tol=1e-8 it converges in 18 iterations"))
-def test_thin_sliver_converges_at_the_default_tolerance():
+def test_sliver_of_1e_3_converges_at_the_default_tolerance():
     V, T = fan(1e-3)
     r = simulate_membrane(rest_vertices=V, triangles=T, fixed=[0, 1, 2, 3], E=E, nu=NU, thickness=1e-3, pressure=10.0)
+    assert r.converged and r.load_steps == 1 and np.isfinite(r.stress).all()
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "round-off floor: with a free vertex 1e-4 m off a fixed 1 m edge (condition number ~1e8) Newton stalls "
+    "at |r| ~ 1e-7 N, above tol * scale (tol=1e-10 and 1e-8 both fail after 550-607 iterations; tol=1e-6 "
+    "converges). Needs a stagnation test in cpp/solver.cpp Model::newton (accept when the full Newton step "
+    "is below ~1e-12 of the model size and the residual no longer decreases)"))
+def test_sliver_of_1e_4_converges_at_the_default_tolerance():
+    V, T = fan(1e-4)
+    r = simulate_membrane(rest_vertices=V, triangles=T, fixed=[0, 1, 2, 3], E=E, nu=NU, thickness=1e-3, pressure=10.0)
     assert r.converged
+
+
+# -- through the api / scene -------------------------------------------------------------------
+
+
+def _membrane_scene(V, T, thickness=1e-3, pressure=10.0, **kw):
+    from hard_helpers import mesh_of
+
+    from compas_pneuform.scene import Scene
+
+    return Scene(target=None, membrane=mesh_of(V, T.tolist()), supports=[0, 1, 2, 3],
+                 effects=[{"type": "pressure", "pressure": pressure}], material={"E": E, "nu": NU, "thickness": thickness},
+                 **kw)
+
+
+def test_failed_simulate_names_the_sliver_and_what_to_change():
+    from compas_pneuform import api
+
+    V, T = fan(1e-4)
+    with pytest.raises(ConvergenceError, match=r"sliver triangles \(worst: in face 5.*remesh them or loosen "
+                                               r"settings.simulate.tol") as info:
+        api.simulate(_membrane_scene(V, T))
+    assert info.value.iterations > 0 and info.value.residual is not None
+    mesh, report = api.simulate(_membrane_scene(V, T, settings={"simulate": {"tol": 1e-6}}))  # the advice works
+    assert report["converged"]
+
+
+def test_simulate_refuses_a_membrane_whose_normals_point_down():
+    from compas_pneuform import api
+
+    V, T = fan(1e-2)
+    with pytest.raises(InputError, match="membrane: the face normals point down"):
+        api.simulate(_membrane_scene(V, T[:, ::-1].copy()))
+
+
+@pytest.mark.parametrize("thickness", [0.0, -1e-3, 1e13])
+def test_scene_thickness_out_of_bounds_is_a_scene_error(thickness):
+    from compas_pneuform.errors import SceneError
+
+    V, T = fan(1e-2)
+    with pytest.raises(SceneError, match="material.thickness"):
+        _membrane_scene(V, T, thickness=thickness)
+
+
+@pytest.mark.parametrize("qbounds,match", [([0.0, 1.0], "qbounds"), ([5.0, 1.0], "qbounds"), (["a", 1], "qbounds")])
+def test_bad_q_bounds_are_named(qbounds, match):
+    from hard_helpers import grid, mesh_of
+
+    from compas_pneuform import api
+    from compas_pneuform.errors import PneuformError
+    from compas_pneuform.scene import Scene
+
+    V, F = grid(3, 3, z=lambda x, y: 0.1 * x * (3 - x) * y * (3 - y))
+    scene = Scene(target=mesh_of(V, F), supports="boundary", effects=[{"type": "pressure", "pressure": 10.0}],
+                  settings={"fit": {"qbounds": qbounds}})
+    with pytest.raises(PneuformError, match=match):
+        api.fit(scene)

@@ -61,7 +61,11 @@ def test_fit_q_bound_below_the_pressure_ceiling_is_not_reported_as_converged():
     V, F = grid(6, 4, z=lambda x, y: 0.5 - 0.05 * ((x - 3) ** 2 + (y - 2) ** 2))
     scene = Scene(target=mesh_of(V, F), supports="boundary", effects=[{"type": "pressure", "pressure": 100.0}],
                   settings={"fit": {"maxiter": 40, "qbounds": [1e-3, 5.0]}})
-    mesh, report = api.fit(scene)
+    try:
+        mesh, report = api.fit(scene)
+    except NoEquilibriumError as e:  # the named error, with the ceiling for the q reached
+        assert e.limit is not None and 0 < e.limit < 100.0 and "raise q" in str(e)
+        return
     assert report["q_max"] <= 5.0 * (1 + 1e-12)
     assert np.isfinite(report["max_deviation"])
     if report["equilibrium_error"] is not None or report["equilibrium_mismatch"] > 1e-6 * report["span"]:

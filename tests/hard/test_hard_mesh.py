@@ -5,11 +5,10 @@ import json
 import compas
 import numpy as np
 import pytest
-from hard_helpers import edges_of, fdm_residual, grid, mesh_of
+from hard_helpers import fdm_residual, grid, mesh_of
 
 from compas_pneuform import api, cli, io
 from compas_pneuform.errors import InputError
-from compas_pneuform.scene import Scene
 from compas_pneuform.validation import check_mesh, orient_faces
 
 P = 50.0  # Pa

@@ -50,6 +50,7 @@ import numpy as np
 import scipy.optimize
 import scipy.sparse as sp
 
+from compas_pneuform.errors import ConvergenceError
 from compas_pneuform.errors import InputError
 from compas_pneuform.errors import PneuformError
 
@@ -563,6 +564,8 @@ class MaterialiseProblem:
             old = self._params if x0 is None else None
             if old is not None and (old[3] is None) == (new[3] is None):
                 res = self._continuation(attempt, old, new)
+                if res is None:  # the path from a known equilibrium failed: a cold start will not do better
+                    raise ConvergenceError("materialise: no equilibrium reached by parameter continuation")
             if res is None:
                 res = attempt(new, self.target, True)
         self.nsolves += 1
@@ -570,7 +573,7 @@ class MaterialiseProblem:
         self._params = new
         return res
 
-    def _continuation(self, attempt, old, new, min_step=1.0 / 64):
+    def _continuation(self, attempt, old, new, min_step=1.0 / 16):
         """Walk the parameters from ``old`` (solved, state self._x) to ``new``; None on failure."""
 
         def mix(s):
@@ -824,7 +827,8 @@ def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0,
 
 
 def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
-            maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0):
+            maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0,
+            rest_bound=3.0):
     t_start = time.perf_counter()
     fun = _Scaled(problem, M, strain0, pressure0, fix_pressure, free_rest)
     lo, hi = bounds
@@ -837,8 +841,11 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         bnds.append((p_lo / pressure0, p_hi / pressure0))
     if free_rest:
         off = np.zeros(3 * len(problem.target)) if offset0 is None else np.asarray(offset0, float).ravel()
-        z0.append(off / fun.offset_scale)
-        bnds += [(None, None)] * len(off)
+        # each rest coordinate moves at most rest_bound * c0 * h: neighbouring rest lengths then
+        # change by less than the prestrain, so no region of the membrane turns slack
+        b = rest_bound * strain0 * problem.h / fun.offset_scale
+        z0.append(np.clip(off / fun.offset_scale, -b, b))
+        bnds += [(-b, b)] * len(off)
     z0 = np.concatenate(z0)
 
     def cb(intermediate_result):
@@ -934,6 +941,7 @@ def optimise(
     seed=0,
     popsize=10,
     free_rest=False,
+    rest_bound=3.0,
     deviation_tol=0.0,
     callback=None,
 ):
@@ -964,6 +972,9 @@ def optimise(
         Beyond the paper (adjoint only): also move every rest vertex (3N more variables, the
         gradient comes from the same adjoint solve), regularised by ``problem.rest_smoothing``.
         False keeps the paper's rest shape, the target scaled by r.
+    rest_bound : float
+        With ``free_rest``: each rest coordinate moves at most ``rest_bound * strain0 * h`` (h the
+        mean edge length), so that no part of the membrane is cut so long that it turns slack.
     maxiter : int
         Iterations (L-BFGS-B) or generations (GA).
     tol : float
@@ -985,7 +996,7 @@ def optimise(
         return _lbfgsb(problem, M, tau0, strain0, pressure0, bounds=bounds, strain_bounds=strain_bounds,
                        pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
                        tol=tol, callback=callback, method="adjoint-free-rest" if free_rest else "adjoint",
-                       free_rest=free_rest, deviation_tol=deviation_tol)
+                       free_rest=free_rest, deviation_tol=deviation_tol, rest_bound=rest_bound)
     if method == "ga":
         return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
                    fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,
@@ -1008,6 +1019,7 @@ def optimise_grouped(
     pressure_bounds=None,
     offset0=None,
     free_rest=False,
+    rest_bound=3.0,
     deviation_tol=0.0,
     callback=None,
 ):
@@ -1025,7 +1037,7 @@ def optimise_grouped(
     group_thickness0 : array_like (k,)
         Start relative thickness of each group.
     strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest,
-    deviation_tol, callback
+    rest_bound, deviation_tol, callback
         As in :func:`optimise`.
     offset0 : array_like (N, 3), optional
         Start rest offset (m) with ``free_rest`` (e.g. the ungrouped result's ``rest_offset``).
@@ -1046,4 +1058,5 @@ def optimise_grouped(
     return _lbfgsb(problem, M, g0, strain0, pressure0, bounds=bounds, strain_bounds=strain_bounds,
                    pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
                    tol=tol, callback=callback, method="adjoint-grouped" + ("-free-rest" if free_rest else ""),
-                   labels=labels, free_rest=free_rest, offset0=offset0, deviation_tol=deviation_tol)
+                   labels=labels, free_rest=free_rest, offset0=offset0, deviation_tol=deviation_tol,
+                   rest_bound=rest_bound)
