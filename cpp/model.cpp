@@ -1,10 +1,16 @@
 #include "model.hpp"
 
 #include <algorithm>
+#include <limits>
+#include <cstdlib>
+#include <Eigen/OrderingMethods>
 #include <map>
 #include <stdexcept>
 
 #include "loads.hpp"
+#ifdef PNEUFORM_METIS
+#include <metis.h>
+#endif
 
 namespace pneuform {
 
@@ -14,8 +20,54 @@ Model::Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vecto
   if (int(fixed_dof.size()) != 3 * nv_) throw std::invalid_argument("fixed_dof must have 3 entries per vertex");
   fid_.assign(3 * nv_, -1);
   nfree_ = 0;
-  for (int i = 0; i < 3 * nv_; ++i)
-    if (!fixed_dof[i]) fid_[i] = nfree_++;
+  {
+    // Free dofs numbered in a fill-reducing order of the vertex graph (the 3x3-block compressed
+    // graph: ~9x fewer entries than the dof graph), each vertex's free dofs together; the
+    // factorisations then use this order as is. METIS nested dissection when built with it
+    // (cmeel-metis), else AMD.
+    std::vector<int> node(nv_, -1), nodes;
+    for (int v = 0; v < nv_; ++v)
+      if (!fixed_dof[3 * v] || !fixed_dof[3 * v + 1] || !fixed_dof[3 * v + 2]) {
+        node[v] = int(nodes.size());
+        nodes.push_back(v);
+      }
+    const int nn = int(nodes.size());
+    std::vector<Eigen::Triplet<double>> nt;
+    nt.reserve(size_t(nf_) * 9);
+    for (int e = 0; e < nf_; ++e)
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) {
+          int i = node[triangles(e, a)], j = node[triangles(e, b)];
+          if (i >= 0 && j >= 0) nt.emplace_back(i, j, 1.0);
+        }
+    SpMat G(nn, nn);
+    G.setFromTriplets(nt.begin(), nt.end());
+    Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> Pinv;
+#ifdef PNEUFORM_METIS
+    if (nn > 0) {
+      std::vector<idx_t> xadj(nn + 1, 0), adj;
+      for (int j = 0; j < nn; ++j) {
+        for (SpMat::InnerIterator it(G, j); it; ++it)
+          if (it.row() != j) adj.push_back(it.row());
+        xadj[j + 1] = idx_t(adj.size());
+      }
+      idx_t n = nn;
+      std::vector<idx_t> perm(nn), iperm(nn);
+      idx_t opts[METIS_NOPTIONS];
+      METIS_SetDefaultOptions(opts);
+      if (METIS_NodeND(&n, xadj.data(), adj.data(), nullptr, opts, perm.data(), iperm.data()) == METIS_OK) {
+        Pinv.resize(nn);
+        for (int k = 0; k < nn; ++k) Pinv.indices()[k] = perm[k];  // perm[k]: old index at new position k
+      }
+    }
+#endif
+    if (nn > 0 && Pinv.size() != nn) Eigen::AMDOrdering<int>()(G, Pinv);
+    for (int k = 0; k < nn; ++k) {
+      const int v = nodes[Pinv.indices()[k]];
+      for (int c = 0; c < 3; ++c)
+        if (!fixed_dof[3 * v + c]) fid_[3 * v + c] = nfree_++;
+    }
+  }
   set_rest(rest);
   // rim: vertices of edges used by one triangle only
   std::map<std::pair<int, int>, int> count;
@@ -263,6 +315,81 @@ Eigen::MatrixXd Model::principal_stress(const Eigen::VectorXd& x) const {
     s(e, 1) = out[1];
   }
   return s;
+}
+
+}  // namespace pneuform
+
+namespace pneuform {
+
+Eigen::VectorXd Model::residual_floor(const Eigen::VectorXd& x, const Loads& L, double lam) const {
+  const double eps = std::numeric_limits<double>::epsilon();
+  Eigen::VectorXd fl = Eigen::VectorXd::Zero(3 * nv_);
+  const double* X = x.data();
+  double fi[9], fe[9], xe[3][3];
+  Mat9 H;
+  for (int e = 0; e < nf_; ++e) {
+    element(e, X, L, lam, fi, fe, &H);
+    gather(e, X, xe);
+    const RestMetric<double>& m = metric_[e];
+    const double tA = L.thickness[e] * m.A0;
+    Vec3 e1, e2;
+    for (int k = 0; k < 3; ++k) {
+      e1[k] = xe[1][k] - xe[0][k];
+      e2[k] = xe[2][k] - xe[0][k];
+    }
+    const double n1 = e1.norm(), n2 = e2.norm();
+    double fl9[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+    // (1) rounding of g_ij (edge differences and dot products: a few eps |e_i||e_j|), through the
+    // linear map g -> S -> f; each of the three components separately, absolute values summed.
+    const double dg[3] = {4.0 * eps * n1 * n1, 4.0 * eps * n1 * n2, 4.0 * eps * n2 * n2};
+    for (int c = 0; c < 3; ++c) {
+      double S[3], W;
+      svk_stress(m, m.G11 + (c == 0 ? 1.0 : 0.0), m.G12 + (c == 1 ? 1.0 : 0.0), m.G22 + (c == 2 ? 1.0 : 0.0), c_, nu_,
+                 S, W);
+      for (int k = 0; k < 3; ++k) {
+        const double f1 = tA * (S[0] * e1[k] + S[1] * e2[k]), f2 = tA * (S[1] * e1[k] + S[2] * e2[k]);
+        fl9[3 + k] += dg[c] * std::abs(f1);
+        fl9[6 + k] += dg[c] * std::abs(f2);
+        fl9[k] += dg[c] * std::abs(f1 + f2);
+      }
+    }
+    // (2) eps x the terms summed into the nodal forces
+    {
+      double S[3], W;
+      svk_stress(m, n1 * n1, e1.dot(e2), n2 * n2, c_, nu_, S, W);
+      for (int k = 0; k < 3; ++k) {
+        const double a1 = tA * (std::abs(S[0] * e1[k]) + std::abs(S[1] * e2[k]));
+        const double a2 = tA * (std::abs(S[1] * e1[k]) + std::abs(S[2] * e2[k]));
+        fl9[3 + k] += 4.0 * eps * a1;
+        fl9[6 + k] += 4.0 * eps * a2;
+        fl9[k] += 4.0 * eps * (a1 + a2);
+      }
+    }
+    // (3) loads: volume gradient x_b x x_c / 6 (cancels between elements far from the origin),
+    // follower / area terms (|e1||e2|), self-weight and assembly of the element forces
+    const double p = std::abs(lam * L.pressure), q = std::abs(lam * L.area_load);
+    for (int a = 0; a < 3; ++a) {
+      double pv;
+      if (L.follower) {
+        pv = p * n1 * n2 / 6.0;
+      } else {
+        const int b = (a + 1) % 3, cc = (a + 2) % 3;
+        pv = p * Vec3(xe[b][0], xe[b][1], xe[b][2]).norm() * Vec3(xe[cc][0], xe[cc][1], xe[cc][2]).norm() / 6.0;
+      }
+      for (int k = 0; k < 3; ++k) fl9[3 * a + k] += 4.0 * eps * (pv + std::abs(fi[3 * a + k]) + std::abs(fe[3 * a + k]));
+      fl9[3 * a + 2] += 4.0 * eps * q * n1 * n2 / 6.0;
+    }
+    // (4) stiffness x spacing of representable positions
+    for (int r = 0; r < 9; ++r) {
+      double s = 0.0;
+      for (int c = 0; c < 9; ++c) s += std::abs(H(r, c)) * std::abs(xe[c / 3][c % 3]);
+      fl9[r] += eps * s;
+    }
+    for (int a = 0; a < 3; ++a)
+      for (int k = 0; k < 3; ++k) fl[3 * tri_(e, a) + k] += fl9[3 * a + k];
+  }
+  if (L.point_loads.size() == 3 * nv_) fl += 4.0 * eps * std::abs(lam) * L.point_loads.cwiseAbs();
+  return fl;
 }
 
 }  // namespace pneuform

@@ -5,6 +5,7 @@
 #include <Eigen/SparseCore>
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseLU>
+#include <string>
 #include <vector>
 
 #include "membrane.hpp"
@@ -39,6 +40,10 @@ struct SolveStats {
   bool converged = false;
   int iterations = 0, load_steps = 0, factorizations = 0;
   double residual = 0.0, load_factor = 0.0;
+  // What accepted the last Newton solve: "tolerance" (max|r_free| <= tol * force scale) or
+  // "round-off floor" (residual <= residual_floor, a worst-case bound, and a negligible Newton step).
+  std::string criterion;
+  double residual_floor = 0.0;  // round-off floor of max|r_free| at the last accepted state (N), 0 if not computed
   std::vector<double> residual_history, load_factors, mu_history;  // mu: regularisation per factorisation
   std::vector<int> step_iterations;
   double t_assembly = 0.0, t_factorization = 0.0, t_solve = 0.0, t_total = 0.0;
@@ -63,6 +68,12 @@ class Model {
   Eigen::VectorXd sens_pressure(const Eigen::VectorXd& x, const Loads& L) const;
   Eigen::VectorXd sens_area_load(const Eigen::VectorXd& x) const;
   Eigen::MatrixXd principal_stress(const Eigen::VectorXd& x) const;  // (f,2) Pa
+  // First-order bound of the round-off error of residual(x) per dof (3n, N) at load factor lam:
+  // rounding of the current metric g_ij = e_i.e_j propagated exactly through the element (the
+  // CST amplifies it by ~1/h^2 in a sliver of height h, with the cancellations of the nodal
+  // forces kept), eps x the element force and load terms, and the stiffness times the spacing of
+  // representable positions (the best attainable x). Used by the solver's round-off floor test.
+  Eigen::VectorXd residual_floor(const Eigen::VectorXd& x, const Loads& L, double lam) const;
 
   // Newton with load stepping; x holds the start on entry (fixed dofs at their start positions)
   // and the last accepted state on exit. xfix: target positions of all dofs (used at fixed dofs).
@@ -95,8 +106,9 @@ class Model {
   SpMat K_;               // free-dof pattern (full, both triangles)
   std::vector<int> pos_;  // 81 per element: index into K_ values or -1
   std::vector<double> kvals_, rvals_;
-  Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::AMDOrdering<int>> ldlt_;
-  Eigen::SparseLU<SpMat, Eigen::COLAMDOrdering<int>> lu_;
+  // free dofs are numbered in a fill-reducing order already: no further ordering
+  Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::NaturalOrdering<int>> ldlt_;
+  Eigen::SparseLU<SpMat, Eigen::NaturalOrdering<int>> lu_;
   bool ldlt_analyzed_ = false, lu_analyzed_ = false;
   // last converged state, for adjoint solves
   bool have_state_ = false, state_factored_ = false, state_symmetric_ = true;

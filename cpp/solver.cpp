@@ -10,14 +10,32 @@
 // 1e-9, so the last iterations are (nearly) pure Newton and converge quadratically.
 // Non-conservative loads (follower pressure on a free rim, area load per current area) make the
 // tangent non-symmetric: then SparseLU is used and the line search runs on |r|.
+// Both factorisations take the free dofs in the order they are numbered in: a fill-reducing
+// order of the vertex graph computed once per model (see Model::Model), so no ordering is
+// recomputed per call and the LU keeps that order instead of COLAMD's (2.6x faster at 10k).
+//
+// Convergence: max|r_free| <= tol * max(max|f_int|, max|f_ext|) ("tolerance"). In badly conditioned
+// meshes (a sliver of height h amplifies the rounding of the current metric by ~1/h^2) that can
+// lie below what double precision can resolve: Newton then stalls, its steps driven by the
+// round-off noise of the residual. So, once the residual stops decreasing (it fell by less than
+// 10x over the last iteration) and the Newton step is negligible (<= sqrt(eps) x the model size),
+// the round-off floor of the residual is estimated (Model::residual_floor, a first-order bound of
+// the rounding error of r at x) and the state is accepted as "round-off floor" when
+// |r_i| <= floor_i at every free dof (the floor is already a worst-case bound: no factor on top),
+// provided the floor itself is below 1e-3 x the force scale (else the mesh is too ill-conditioned
+// for double precision and the solve is reported as not converged). A residual above the floor is
+// never accepted this way.
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "model.hpp"
 
 namespace pneuform {
 
 namespace {
+constexpr double kFloorFactor = 1.0;  // the floor is already a worst-case bound
+constexpr double kFloorMax = 1e-3;    // a floor above 1e-3 x the force scale: the residual is unresolvable
 double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -85,6 +103,8 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
   state_symmetric_ = sym;
   Eigen::VectorXd r, rt, rf(nfree_), d(nfree_), xt;
   double scale, eabs, st_scale, st_eabs;
+  double rn_prev = std::numeric_limits<double>::infinity();
+  const double step_negligible = std::sqrt(std::numeric_limits<double>::epsilon());
   its = 0;
   for (;;) {
     double t0 = now();
@@ -94,8 +114,14 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
     st.residual_history.push_back(rn);
     st.residual = rn;
     if (!std::isfinite(rn)) return false;
-    if (rn <= o.tol * scale) return true;
+    if (rn <= o.tol * scale) {
+      st.criterion = "tolerance";
+      st.residual_floor = 0.0;
+      return true;
+    }
     if (its >= o.maxiter) return false;
+    bool stagnant = its > 0 && rn > 0.1 * rn_prev;  // no longer converging quadratically
+    rn_prev = rn;
     for (int i = 0; i < 3 * nv_; ++i)
       if (fid_[i] >= 0) rf[fid_[i]] = r[i];
     const double rn2 = rf.norm();
@@ -109,6 +135,35 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
       d = -solve_free(rf, false);
       st.t_solve += now() - t1;
       if (!d.allFinite() || d.lpNorm<Eigen::Infinity>() > cap) continue;
+      if (stagnant && d.lpNorm<Eigen::Infinity>() <= step_negligible * cap) {
+        stagnant = false;  // estimate the floor once per iteration
+        if (mu > 0.0 && factorize(0.0, sym, st)) {  // near the solution: pure Newton from here on
+          double t3 = now();
+          Eigen::VectorXd d0 = -solve_free(rf, false);
+          st.t_solve += now() - t3;
+          if (d0.allFinite() && d0.lpNorm<Eigen::Infinity>() <= step_negligible * cap && (!sym || rf.dot(d0) < 0.0)) {
+            d.swap(d0);
+            mu = 0.0;
+          }
+        }
+        const Eigen::VectorXd fl = residual_floor(x, L, lam);
+        bool below = true;  // every free dof within its own floor
+        for (int i = 0; i < 3 * nv_ && below; ++i)
+          if (fid_[i] >= 0) below = std::abs(r[i]) <= kFloorFactor * fl[i];
+        const double floor = free_norm_inf(fl);
+        if (below) {
+          st.residual_floor = floor;
+          if (floor > kFloorMax * scale) return false;  // at the floor, but the floor is too coarse
+          st.criterion = "round-off floor";
+          return true;
+        }
+        // A negligible step cannot be judged by a line search (the potential and the residual
+        // are both at their noise level): take it in full, to polish the well-resolved dofs.
+        for (int i = 0; i < 3 * nv_; ++i)
+          if (fid_[i] >= 0) x[i] += d[fid_[i]];
+        accepted = true;
+        break;
+      }
       const double slope = rf.dot(d);
       if (sym && !(slope < 0.0)) continue;
       double alpha = 1.0;

@@ -6,7 +6,6 @@ so the discretisation error of the inflated membrane is measured against the ana
 must fall under refinement at the rate of a faceted sphere, O(h^2).
 """
 
-import json
 import os
 
 import numpy as np

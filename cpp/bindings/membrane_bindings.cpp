@@ -141,6 +141,11 @@ PYBIND11_MODULE(_membrane, m) {
         check_rows(x, M.num_vertices(), "x");
         return M.sens_area_load(flat(x));
       })
+      .def("residual_floor", [](const Model& M, const RowMatX3d& x, const Loads& L) {
+        check_rows(x, M.num_vertices(), "x");
+        check_loads(M, L);
+        return M.residual_floor(flat(x), L, 1.0);
+      })
       .def("principal_stress", [](const Model& M, const RowMatX3d& x) {
         check_rows(x, M.num_vertices(), "x");
         return M.principal_stress(flat(x));
@@ -169,6 +174,8 @@ PYBIND11_MODULE(_membrane, m) {
             d["iterations"] = st.iterations;
             d["residual"] = st.residual;
             d["residual_history"] = st.residual_history;
+            d["criterion"] = st.converged ? st.criterion : std::string("not converged");
+            d["residual_floor"] = st.residual_floor;
             d["load_steps"] = st.load_steps;
             d["load_factor"] = st.load_factor;
             d["load_factors"] = st.load_factors;

@@ -3,6 +3,7 @@
     pneuform fit SCENE.json -o FIT.json [--report REPORT.json] [--progress] [--strict]
     pneuform simulate SCENE.json -o OUT.json [--report REPORT.json] [--strict]
     pneuform run SCENE.json -o OUTDIR [--method adjoint|ga] [--progress] [--strict]
+    pneuform study SCENE.json -o OUTDIR [--workers N] [--scheduler tcp://...] [--quick] [--levels ...] [--set K=V]
 
 Exit codes: 0 done; 2 bad input or a solver error (one line on stderr, a PneuformError);
 3 finished but not converged with ``--strict`` (results are written, the report says so);

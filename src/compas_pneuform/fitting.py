@@ -11,15 +11,22 @@ Gradient: with ``R(x, q) = 0`` the equilibrium residual and ``K = dR/dx`` its fu
 ``df/dq = -(dR/dq)^T K^-T 2 (X - S)``: one extra sparse solve with the transposed factor per
 evaluation. For edge ``e = (i, j)``, ``(dR/dq_e)^T lam = (lam_i - lam_j) . (x_i - x_j)``.
 Note: the paper's gradient ``-D^-1 C^T diag(Cx)`` freezes the loads, which is wrong whenever the
-loads follow the geometry (measured 13-57 % off at useful pressures).
+loads follow the geometry (measured 13-57 % off at useful pressures; 24-69 % on a 10 m grid vault
+at 200-400 Pa with concrete).
 
 All optimisers work on ``s = log q`` (positive q, tension only, scale-free steps; ``qbounds`` map
 to bounds on ``s``). The default ``method="lm"`` treats the fit as the least-squares problem it is:
 Levenberg-Marquardt whose step minimises ``||r + J_x dx||^2 + mu ||ds||^2`` subject to the
 linearised equilibrium ``K dx + (dR/ds) ds = 0``, solved as one sparse symmetric KKT system
 (never forming the dense Jacobian ``dX/dq``). The surface residual of vertex ``i`` is its signed
-distance to the target, whose derivative is the unit direction ``(X - S) / |X - S|``.
-On a spherical cap this reaches 1e-12 m in a few dozen iterations where L-BFGS-B needs ~1000.
+distance to the target, whose derivative is the unit direction ``(X - S) / |X - S|`` (the
+linearised equilibrium is eliminated exactly: ``ds = -(dR/ds)^T lam / mu`` leaves a quasi-definite
+system in ``dx, lam``). On a spherical cap this reaches 1e-12 m in a few dozen iterations where
+L-BFGS-B needs ~1000. The distance to a polyhedral target is not smooth at its vertices and edges,
+which is where the network vertices sit; so when the target has one vertex per network vertex and
+no ``q0`` is given, a vertex-to-vertex fit (<= 50 iterations, counted in ``maxiter``) runs first and is kept as the start
+if it matches the target vertices (RMS below 1e-5 span) -- e.g. a TNA barrel vault reaches 3e-8 m.
+The default start is the best uniform q (bounded 1-D search).
 ``method="lbfgsb"`` (L-BFGS-B on f and its adjoint gradient) and ``method="gd"`` (the paper's
 gradient descent ``q <- q - lambda grad f``, projected on the bounds, step halved whenever ``f``
 would rise) are kept for comparison. Every equilibrium is warm-started from the previous one.
@@ -143,7 +150,7 @@ def _initial_q(problem, m, scale, bounds):
 
 def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, target_triangles=None,
                        pressure=0.0, area_load=0.0, point_loads=None, q0=None, qbounds=(1e-6, None),
-                       objective="surface", method="lm", maxiter=500, tol=1e-9, progress=False,
+                       objective="surface", method="lm", maxiter=200, tol=1e-9, progress=False,
                        callback=None, step=None):
     """Fit force densities so that the loaded equilibrium matches a target surface.
 
@@ -278,7 +285,34 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
     if method == "lm":
         # f small enough: RMS residual below tol * span (the model is then exact to rounding)
         fsmall = best["size"] * (tol * span) ** 2
-        converged, iterations = _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteration, fsmall)
+        iterations = 0
+        if objective == "surface" and len(tv) == n and q0 is None:
+            # the distance to a polyhedral target is not smooth at its vertices and edges, where
+            # the network vertices sit; if the target vertices themselves can be matched (RMS
+            # below 1e-5 span) the smooth vertex-to-vertex fit is the better start
+            pre = _Problem(data, surface, tv, "vertex", loads)
+            pre.x = problem.x
+            nres = 3 * len(data.free)
+            vb = {"f": np.inf, "s": np.log(q), "size": nres}
+            _, iterations = _levenberg_marquardt(pre, q, sbounds, min(maxiter // 2, 50), tol, vb, lambda s: None,
+                                                 nres * (tol * span) ** 2)
+            if vb["f"] <= nres * (1e-5 * span) ** 2:
+                q, problem.x = np.exp(vb["s"]), pre.x
+                best["f"] = np.inf
+            else:
+                problem.x = None
+        converged, its = _levenberg_marquardt(problem, q, sbounds, maxiter - iterations, tol, best, after_iteration,
+                                              fsmall)
+        iterations += its
+        for _ in range(2):
+            # the fitted state must be the equilibrium reached by loading from the start geometry,
+            # not another branch the warm starts wandered onto: else continue from that one
+            if iterations >= maxiter or _on_start_branch(problem, np.exp(best["s"]), span):
+                break
+            problem.x, best["f"] = None, np.inf
+            converged, its = _levenberg_marquardt(problem, np.exp(best["s"]), sbounds, maxiter - iterations, tol,
+                                                  best, after_iteration, fsmall)
+            iterations += its
     elif method == "lbfgsb":
         r = minimize(fun, np.log(q), jac=True, method="L-BFGS-B", bounds=[sbounds] * m, callback=after_iteration,
                      options={"maxiter": maxiter, "ftol": tol, "gtol": tol, "maxcor": 20})
@@ -288,6 +322,7 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
         converged, iterations = _gradient_descent(problem, q, lo, hi, maxiter, tol, step, best, after_iteration)
     if bar is not None:
         bar.close()
+    converged = converged and _on_start_branch(problem, np.exp(best["s"]), span)
 
     q = np.exp(best["s"])
     f, g, res = problem.value_and_grad(q)
@@ -298,6 +333,19 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
         deviation = np.linalg.norm(x - tv, axis=1)
     return FitResult(q, x, res.forces, res.lengths, res.reactions, deviation, converged, iterations, f,
                      float(np.abs(g).max()), history, res, time.perf_counter() - t0)
+
+
+def _on_start_branch(problem, q, span):
+    """True if the (warm-started) state of q is also the one solved from the start geometry.
+
+    A mismatch above 1e-6 * max(span, 1 m) means the fit followed another equilibrium branch.
+    """
+    x = problem.solve(q)[0].vertices
+    try:
+        fresh = problem.data.solve(**problem.loads).vertices
+    except (NoEquilibriumError, ConvergenceError):
+        return False
+    return float(np.abs(fresh - x).max()) <= 1e-6 * max(span, 1.0)
 
 
 def _gradient_descent(problem, q, lo, hi, maxiter, tol, step, best, after_iteration):
@@ -390,6 +438,9 @@ def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteratio
                 predicted = f - float(rm @ rm)
                 if attempt == 0 and predicted <= tol * f:
                     return True, it - 1  # the Gauss-Newton model cannot reduce f any further
+                xp = x.copy()
+                xp[free] += dx.reshape(-1, 3)
+                problem.x = xp  # the linearised equilibrium predicts the new state: warm start
                 try:
                     res_n, state_n, r_n, U_n = evaluate(snew)
                     fn = float(r_n @ r_n)

@@ -1,9 +1,11 @@
 """Closest points on a triangulated surface (vectorised, exact at faces, edges and vertices).
 
-A KD-tree over the triangle centroids gives candidate triangles; every candidate is projected
-exactly (Ericson's region test, *Real-Time Collision Detection*, 5.1.5). The search is exact: a
-point keeps asking for more candidates until the k-th nearest centroid is farther than the best
-distance found plus the largest centroid-to-vertex radius, so no closer triangle can be missed.
+A KD-tree over sample points of the triangles (centroids of a k x k split of the larger ones, so
+each sample covers at most twice the median triangle radius) gives candidate triangles; every
+candidate is projected exactly (Ericson's region test, *Real-Time Collision Detection*, 5.1.5).
+The search is exact: a point keeps asking for more candidates until the k-th nearest sample is
+farther than the best distance found plus the largest sample radius, so no closer triangle can
+be missed.
 """
 
 import numpy as np
@@ -93,10 +95,25 @@ class TriangleSurface:
         nrm = np.cross(self.b - self.a, self.c - self.a)
         ln = np.linalg.norm(nrm, axis=1, keepdims=True)
         self.normals = np.divide(nrm, ln, out=np.zeros_like(nrm), where=ln > 0)
-        self.radius = float(np.sqrt(max(((self.a - centroids) ** 2).sum(1).max(),
-                                        ((self.b - centroids) ** 2).sum(1).max(),
-                                        ((self.c - centroids) ** 2).sum(1).max())))
-        self.tree = cKDTree(centroids)
+        # KD-tree over sample points: each triangle is split into k^2 similar sub-triangles so
+        # that every sample covers a sub-triangle of radius <= r (twice the median radius)
+        rad = np.sqrt(np.max([((p - centroids) ** 2).sum(1) for p in (self.a, self.b, self.c)], axis=0))
+        r = max(2.0 * float(np.median(rad)), 1e-300)
+        k = np.clip(np.ceil(rad / r).astype(np.int64), 1, 64)
+        samples, owner = [centroids[k == 1]], [np.flatnonzero(k == 1)]
+        for kk in np.unique(k[k > 1]):
+            idx = np.flatnonzero(k == kk)
+            i, j = np.meshgrid(np.arange(kk), np.arange(kk), indexing="ij")
+            up = (i + j) <= kk - 1
+            dn = (i + j) <= kk - 2
+            uw = np.r_[np.c_[i[up] + 1 / 3, j[up] + 1 / 3], np.c_[i[dn] + 2 / 3, j[dn] + 2 / 3]] / kk
+            pts = (self.a[idx, None] + uw[None, :, :1] * (self.b - self.a)[idx, None]
+                   + uw[None, :, 1:] * (self.c - self.a)[idx, None])
+            samples.append(pts.reshape(-1, 3))
+            owner.append(np.repeat(idx, len(uw)))
+        self.owner = np.concatenate(owner)
+        self.radius = float((rad / k).max()) * (1 + 1e-9)
+        self.tree = cKDTree(np.concatenate(samples))
         self.nt = len(t)
 
     def closest(self, points, k=8):
@@ -107,10 +124,11 @@ class TriangleSurface:
         dist = np.full(m, np.inf)
         face = np.zeros(m, dtype=np.int64)
         todo = np.arange(m)
-        k = min(k, self.nt)
+        ns = len(self.owner)
+        k = min(k, ns)
         while len(todo):
             dk, ik = self.tree.query(p[todo], k=k)
-            dk, ik = dk.reshape(len(todo), -1), ik.reshape(len(todo), -1)
+            dk, ik = dk.reshape(len(todo), -1), self.owner[ik.reshape(len(todo), -1)]
             pp = np.repeat(p[todo], ik.shape[1], axis=0)
             fi = ik.ravel()
             cp = closest_point_triangles(pp, self.a[fi], self.b[fi], self.c[fi])
@@ -123,12 +141,12 @@ class TriangleSurface:
             dist[sel] = dbest[better]
             best[sel] = cp.reshape(len(todo), -1, 3)[rows, j][better]
             face[sel] = ik[rows, j][better]
-            if k >= self.nt:
+            if k >= ns:
                 break
-            # exact stop rule: no unseen centroid is within dist + radius
+            # exact stop rule: no unseen sample is within dist + radius
             ok = dk[:, -1] > dist[todo] + self.radius
             todo = todo[~ok]
-            k = min(4 * k, self.nt)
+            k = min(4 * k, ns)
         return best, dist, face
 
 

@@ -51,7 +51,7 @@ __all__ = ["run", "DEFAULTS"]
 DEFAULTS = {
     "bounds": (0.12, 1.2),
     "smoothing": 1e-3,
-    "rest": "free",
+    "rest": "scaled",
     "rest_smoothing": 1e-2,
     "rest_bound": 3.0,
     "method": "adjoint",
@@ -226,7 +226,7 @@ def run(scene, outdir, *, progress=False, method=None):
     bounds = tuple(map(float, settings["bounds"]))
     init = mt.initial_materialisation(forces, target_vertices=V, faces=faces, edges=fedges, fixed=fixed,
                                       E=material["E"], thickness=material["thickness"], bounds=bounds,
-                                      percentile=settings["percentile"])
+                                      percentile=settings["percentile"], network_vertices=Xfit)
     problem = mt.MaterialiseProblem(
         target_vertices=V, faces=faces, fixed=fixed, E=material["E"], nu=material["nu"],
         thickness=material["thickness"], area_load=scene.area_load, membrane_density=scene.membrane_density,

@@ -9,6 +9,7 @@ import io as _io
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
+from matplotlib.colors import LogNorm
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Line3DCollection
@@ -25,11 +26,11 @@ def _axes(vertices, title):
     ax = fig.add_subplot(projection="3d")
     V = np.asarray(vertices, dtype=float)
     lo, hi = V.min(axis=0), V.max(axis=0)
-    mid, half = (lo + hi) / 2, (hi - lo).max() / 2
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_zlim(lo[2], lo[2] + 2 * half)
-    ax.set_box_aspect((1, 1, 1))
+    size = np.maximum(hi - lo, 1e-3 * max(float((hi - lo).max()), 1e-12))
+    ax.set_xlim(lo[0], lo[0] + size[0])
+    ax.set_ylim(lo[1], lo[1] + size[1])
+    ax.set_zlim(lo[2], lo[2] + size[2])
+    ax.set_box_aspect(tuple(size))  # true proportions
     ax.view_init(elev=30, azim=-60)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -78,8 +79,11 @@ def plot_forcedensities(path, *, vertices, edges, forcedensities, fixed=(), reac
     E = np.asarray(edges, dtype=int)
     q = np.asarray(forcedensities, dtype=float)
     fig, ax = _axes(V, title or "Fitted force densities")
-    norm = Normalize(q.min(), q.max() if q.max() > q.min() else q.min() + 1.0)
-    sm = ScalarMappable(norm=norm, cmap="Reds")
+    if q.min() > 0 and q.max() > 100 * q.min():  # wide range (ribs, creases): logarithmic colours
+        norm = LogNorm(q.min(), q.max())
+    else:
+        norm = Normalize(q.min(), q.max() if q.max() > q.min() else q.min() + 1.0)
+    sm = ScalarMappable(norm=norm, cmap="plasma_r")
     width = 0.4 + 2.0 * norm(q)
     ax.add_collection3d(Line3DCollection(V[E], colors=sm.to_rgba(q), linewidths=width))
     fixed = np.asarray(fixed, dtype=int)

@@ -252,9 +252,6 @@ def plan(scene, *, sweeps=None, baseline=None, reference=None, quick=False, leve
         Overrides of :data:`BASELINE`.
     reference : dict, optional
         ``{"sphere": [cx, cy, cz, R]}``: measure deviations against this sphere (m).
-
-    ``sweeps``, ``baseline`` and ``reference`` not given are read from the scene's
-    ``settings["study"]`` (same keys), if it has them.
     quick : bool
         Use the iteration limits of :data:`QUICK`.
     levels : list of int, optional
@@ -264,6 +261,11 @@ def plan(scene, *, sweeps=None, baseline=None, reference=None, quick=False, leve
     -------
     list of dict
         Plain, picklable tasks for :func:`run_one`.
+
+    Notes
+    -----
+    ``sweeps``, ``baseline`` and ``reference`` not given are read from the scene's
+    ``settings["study"]`` (same keys), if it has them.
     """
     import compas
 
@@ -490,9 +492,10 @@ def main(args):
                      on_row=lambda done: io.write_text_atomic(to_csv(done), partial, inputs=scene.sources))
     title = os.path.splitext(os.path.basename(args.scene))[0].replace(".scene", "")
     written = write_results(rows, outdir, title=title, inputs=scene.sources)
-    levels, errors, p = refinement_rate(rows)
     print("pneuform study: {} runs -> {}".format(len(rows), ", ".join(written["files"].values())))
-    if len(levels) > 1:
-        print("pneuform study: surface error (% of span) by level {}: {}; observed order {:.2f}".format(
-            levels, ", ".join("{:.4g}".format(100 * e) for e in errors), p))
+    for column in ("surface_error", "max_deviation", "fit_max_deviation"):
+        levels, errors, p = refinement_rate(rows, column)
+        if len(levels) > 1:
+            print("pneuform study: {} (% of span) by level {}: {}; observed order {:.2f}".format(
+                column, [int(v) for v in levels], ", ".join("{:.4g}".format(100 * e) for e in errors), p))
     return 0

@@ -56,9 +56,14 @@ def plot_study(rows, path, *, title="Study", column="max_deviation", inputs=()):
     devs = [100.0 * r[column] for r in rows]
     front = pareto_front(times, devs)
     n = len(sweeps)
-    fig = Figure(figsize=(3.6 * n, 3.8), dpi=130)
+    ncols = min(n, 3)
+    nrows = -(-n // ncols)
+    fig = Figure(figsize=(4.2 * ncols, 3.6 * nrows + 0.4), dpi=130)
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, n, squeeze=False, sharey=True)
+    grid = fig.subplots(nrows, ncols, squeeze=False, sharey=True)
+    for ax in grid.ravel()[n:]:
+        ax.set_visible(False)
+    axes = [grid.ravel()[:n]]
     plotted = {}
     for ax, sweep in zip(axes[0], sweeps):
         ax.plot([times[i] for i in front], [devs[i] for i in front], "-", color="0.75", lw=2, zorder=1,
@@ -74,9 +79,10 @@ def plot_study(rows, path, *, title="Study", column="max_deviation", inputs=()):
             ax.annotate(_label(rows[i], setting), (times[i], devs[i]), textcoords="offset points", xytext=(5, 4),
                         fontsize=7)
         if sweep == "resolution":  # the discretisation error of the same runs, by level
-            ref = sorted((rows[i]["level"], times[i], 100.0 * rows[i]["surface_error"]) for i in idx)
-            ax.plot([r[1] for r in ref], [r[2] for r in ref], "x--", color="C2", zorder=2,
-                    label="surface error (discretisation)")
+            for col, style, label in (("surface_error", "x--C2", "surface error of the membrane"),
+                                      ("fit_max_deviation", "+:C1", "max deviation of the fit")):
+                ref = sorted((rows[i]["level"], times[i], 100.0 * rows[i][col]) for i in idx)
+                ax.plot([r[1] for r in ref], [r[2] for r in ref], style, zorder=2, label=label)
             ax.legend(fontsize=7, loc="best")
         plotted[sweep] = [(int(rows[i]["run"]), float(m.get_xdata()[0]), float(m.get_ydata()[0]) / 100.0)
                           for i, m in zip(idx, markers)]
@@ -84,7 +90,8 @@ def plot_study(rows, path, *, title="Study", column="max_deviation", inputs=()):
         ax.set_xlabel("total time (s)")
         ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].set_ylabel("max deviation (% of span)")
+    for row in grid:
+        row[0].set_ylabel("max deviation (% of span)")
     axes[0][0].legend(fontsize=7, loc="best")
     fig.suptitle("{}: square = baseline, red = on the Pareto front".format(title), fontsize=10)
     fig.tight_layout()

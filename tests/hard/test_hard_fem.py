@@ -125,11 +125,6 @@ def test_sliver_of_1e_3_converges_at_the_default_tolerance():
     assert r.converged and r.load_steps == 1 and np.isfinite(r.stress).all()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "round-off floor: with a free vertex 1e-4 m off a fixed 1 m edge (condition number ~1e8) Newton stalls "
-    "at |r| ~ 1e-7 N, above tol * scale (tol=1e-10 and 1e-8 both fail after 550-607 iterations; tol=1e-6 "
-    "converges). Needs a stagnation test in cpp/solver.cpp Model::newton (accept when the full Newton step "
-    "is below ~1e-12 of the model size and the residual no longer decreases)"))
 def test_sliver_of_1e_4_converges_at_the_default_tolerance():
     V, T = fan(1e-4)
     r = simulate_membrane(rest_vertices=V, triangles=T, fixed=[0, 1, 2, 3], E=E, nu=NU, thickness=1e-3, pressure=10.0)
@@ -152,12 +147,12 @@ def _membrane_scene(V, T, thickness=1e-3, pressure=10.0, **kw):
 def test_failed_simulate_names_the_sliver_and_what_to_change():
     from compas_pneuform import api
 
-    V, T = fan(1e-4)
+    V, T = fan(1e-6)  # 1e-4 now converges (round-off floor test); at 1e-6 the floor is ~7 % of the load
     with pytest.raises(ConvergenceError, match=r"sliver triangles \(worst: in face 5.*remesh them or loosen "
                                                r"settings.simulate.tol") as info:
         api.simulate(_membrane_scene(V, T))
     assert info.value.iterations > 0 and info.value.residual is not None
-    mesh, report = api.simulate(_membrane_scene(V, T, settings={"simulate": {"tol": 1e-6}}))  # the advice works
+    mesh, report = api.simulate(_membrane_scene(V, T, settings={"simulate": {"tol": 1e-2}}))  # the advice works
     assert report["converged"]
 
 

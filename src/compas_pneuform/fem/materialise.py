@@ -321,7 +321,8 @@ def scaled_rest(vertices, centre, r):
 
 
 def initial_materialisation(
-    forces, *, target_vertices, faces, edges, fixed, E, thickness, bounds=(0.12, 1.2), percentile=95.0
+    forces, *, target_vertices, faces, edges, fixed, E, thickness, bounds=(0.12, 1.2), percentile=95.0,
+    network_vertices=None,
 ):
     """Thickness per face and rest-shape scale from the fitted edge forces (eqs 15-17).
 
@@ -345,6 +346,9 @@ def initial_materialisation(
         Bounds of the relative thickness t / t0.
     percentile : float
         Area-weighted percentile of the face forces that is mapped onto the upper bound.
+    network_vertices : array_like (n, 3), optional
+        Geometry of the fitted network the forces belong to (its vertices may have slid along the
+        target surface); the tributary widths are measured on it. Default ``target_vertices``.
 
     Returns
     -------
@@ -372,8 +376,9 @@ def initial_materialisation(
         raise InputError("materialise: no supports (fixed vertices)")
     if np.any(F <= 0):
         raise InputError(f"materialise: edge {int(np.flatnonzero(F <= 0)[0])} has a non-positive force; a membrane carries tension only")
-    nf = membrane_forces(V, faces, edges, F)
-    area = face_areas(V, faces)
+    W = V if network_vertices is None else np.asarray(network_vertices, dtype=float)
+    nf = membrane_forces(W, faces, edges, F)
+    area = face_areas(W, faces)
     order = np.argsort(nf)
     cum = np.cumsum(area[order]) / area.sum()
     n_ref = nf[order][min(np.searchsorted(cum, percentile / 100.0 - 1e-12), len(nf) - 1)]
@@ -777,7 +782,12 @@ class _Scaled:
             self.nfail += 1
             if self.last is None:
                 raise
-            return 10.0 * max(self.last[0], 1.0), self.last[1]
+            # no equilibrium here: answer with a steep quadratic about the last good point, so that
+            # the line search backtracks towards it with consistent values and slopes
+            f0, g0, z0 = self.last
+            dz = np.asarray(z, dtype=float) - z0
+            mu = 10.0 * max(abs(f0), 1.0) / max(float(dz @ dz), 1e-300)
+            return f0 + float(g0 @ dz) + mu * float(dz @ dz), g0 + 2.0 * mu * dz
         if self.f_scale is None:
             self.f_scale = 1.0 / max(ev.objective, 1e-300)
         g = [self.M.T @ ev.grad_thickness, [ev.grad_strain * self.c0]]
@@ -787,7 +797,7 @@ class _Scaled:
             g.append(ev.grad_rest.ravel() * self.offset_scale)
         g = np.concatenate(g) * self.f_scale
         f = ev.objective * self.f_scale
-        self.last = (f, g)
+        self.last = (f, g, np.array(z, dtype=float))
         self.last_f = ev.objective
         if ev.objective < self.best[0]:
             self.best = (ev.objective, np.array(z))
@@ -855,10 +865,21 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         if fun.best_dev <= deviation_tol:
             raise StopIteration
 
-    opt = scipy.optimize.minimize(
-        fun, z0, jac=True, method="L-BFGS-B", bounds=bnds, callback=cb,
-        options={"maxiter": int(maxiter), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
-    )
+    # L-BFGS-B can stall where the FEM has no equilibrium along a line search; then it is restarted
+    # (fresh curvature memory) from the best point, while that still pays (> 0.1 % per restart)
+    remaining, start = int(maxiter), z0
+    for _ in range(5):
+        before = fun.best[0]
+        opt = scipy.optimize.minimize(
+            fun, start, jac=True, method="L-BFGS-B", bounds=bnds, callback=cb,
+            options={"maxiter": max(remaining, 1), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
+        )
+        remaining -= max(int(opt.nit), 1)
+        if fun.best_dev <= deviation_tol or remaining <= 0 or opt.status == 1 or fun.best[1] is None:
+            break
+        if not fun.best[0] < (1.0 - 1e-3) * before:
+            break
+        start = fun.best[1]
     z = fun.best[1] if fun.best[1] is not None else opt.x
     tau, c, p, offset = fun.split(z)
     reached = fun.best_dev <= deviation_tol

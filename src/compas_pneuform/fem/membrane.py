@@ -29,7 +29,13 @@ while the factor is not positive definite or the step fails, and shrinks x10 aft
 step down to exactly 0, so the final iterations are pure Newton. When a load level does not
 converge within ``maxiter`` the solver steps the load automatically (halving the increment).
 
-Convergence: ``max |r_free| <= tol * max(max |f_int|, max |f_ext|)`` (relative); ``residual`` is
+Convergence: ``max |r_free| <= tol * max(max |f_int|, max |f_ext|)`` (relative; ``info["criterion"]
+== "tolerance"``), or, when that lies below what double precision resolves (sliver triangles: a
+triangle of height h amplifies the rounding of the current metric by ~1/h^2), the round-off
+floor: once the residual stagnates and the Newton step is negligible (<= sqrt(eps) x the model
+size), ``|r_i| <= floor_i`` at every free dof, with ``floor`` a first-order worst-case bound of the
+rounding error of the residual (``info["criterion"] == "round-off floor"``, ``info["residual_floor"]``
+its max in N). A floor above 1e-3 of the force scale is refused (not converged). ``residual`` is
 the absolute max-norm of the free residual in N.
 """
 
@@ -77,7 +83,9 @@ class MembraneResult(NamedTuple):
     time_s : float
         Wall time of the solve.
     info : dict
-        Details: step iterations, load factors, factorisations, regularisation history, timings.
+        Details: ``criterion`` ("tolerance", "round-off floor" or "not converged"),
+        ``residual_floor`` (N), step iterations, load factors, factorisations, regularisation
+        history, timings.
     """
 
     vertices: np.ndarray
