@@ -19,25 +19,7 @@ target_include_directories(pneuform_core PUBLIC cpp)
 target_link_libraries(pneuform_core PUBLIC Eigen3::Eigen)
 set_target_properties(pneuform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(pneuform_core PRIVATE -O3)
-# METIS nested dissection (PyPI cmeel-metis, a shared library in the same cmeel prefix) for the
-# fill-reducing order; without it the core falls back to AMD. The rpath is relative to the
-# installed module (site-packages/compas_pneuform/fem -> site-packages/cmeel.prefix/lib), so it
-# holds after an isolated build; the absolute build-time directory is kept as a fallback.
-find_library(METIS_LIB metis HINTS "${CMEEL_PREFIX}/lib" NO_DEFAULT_PATH)
-find_library(GKLIB_LIB GKlib HINTS "${CMEEL_PREFIX}/lib" NO_DEFAULT_PATH)
-if(METIS_LIB AND GKLIB_LIB)
-  message(STATUS "compas_pneuform: METIS ordering (${METIS_LIB})")
-  target_compile_definitions(pneuform_core PRIVATE PNEUFORM_METIS)
-  target_include_directories(pneuform_core PRIVATE "${CMEEL_PREFIX}/include")
-  target_link_libraries(pneuform_core PUBLIC "${METIS_LIB}" "${GKLIB_LIB}")
-endif()
 
 pybind11_add_module(_membrane cpp/bindings/membrane_bindings.cpp)
 target_link_libraries(_membrane PRIVATE pneuform_core)
-if(METIS_LIB AND GKLIB_LIB)
-  get_filename_component(METIS_LIB_DIR "${METIS_LIB}" DIRECTORY)
-  set_target_properties(_membrane PROPERTIES BUILD_WITH_INSTALL_RPATH ON
-                        INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib;${METIS_LIB_DIR}")
-  target_link_options(_membrane PRIVATE "LINKER:--no-as-needed")  # libGKlib is needed by libmetis
-endif()
 install(TARGETS _membrane LIBRARY DESTINATION compas_pneuform/fem)

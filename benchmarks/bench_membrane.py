@@ -1,8 +1,9 @@
 """Benchmark of the membrane FEM on Hencky's clamped disc (about 1k, 10k and 50k triangles).
 
-Times model set-up (pattern + symbolic analysis), assembly, factorisation, Newton iterations and
-total for a solve from the flat, stress-free disc, and a re-solve near the solution (+10 %
-pressure from the converged state). When KratosMultiphysics and its
+Times model set-up (pattern, fill-reducing order), assembly, factorisation, Newton iterations and
+total for a solve from the flat, stress-free disc, a re-solve near the solution (+10 %
+pressure from the converged state) and, from the same state, the pipeline's common case: an
+added concrete load per current area (0.2 p, non-symmetric tangent, SparseLU). When KratosMultiphysics and its
 StructuralMechanicsApplication are importable, Kratos' MembraneElement3D3N (with
 SurfaceLoadCondition3D3N pressure and a Newton-Raphson strategy) runs on the same meshes in the
 same run (in a subprocess, so that its OpenMP threads do not load our timings) and the ratios
@@ -50,6 +51,8 @@ def run_ours(V, T, rim, p):
     setup = time.perf_counter() - t0
     res = model.solve(thickness=H, pressure=p)
     near = model.solve(thickness=H, pressure=1.1 * p, x0=res.vertices)
+    # the pipeline's common case: concrete weight per current area on top (non-symmetric, SparseLU)
+    conc = model.solve(thickness=H, pressure=p, area_load=0.2 * p, x0=res.vertices)
     i = res.info
     return dict(
         setup=setup,
@@ -61,8 +64,10 @@ def run_ours(V, T, rim, p):
         total=setup + res.time_s,
         near_iterations=near.iterations,
         near_time=near.time_s,
+        conc_iterations=conc.iterations,
+        conc_time=conc.time_s,
         w0=res.vertices[0, 2],
-        converged=res.converged and near.converged,
+        converged=res.converged and near.converged and conc.converged,
     )
 
 
@@ -159,7 +164,7 @@ def main():
     w_exact = K_HENCKY * A * LOAD ** (1 / 3)
     head = (
         f"{'triangles':>9} {'setup':>7} {'assembly':>8} {'factor':>7} {'#fact':>5} {'Newton':>6} {'total':>7} "
-        f"{'near it':>7} {'near s':>7} {'w0 err':>7}"
+        f"{'near it':>7} {'near s':>7} {'conc it':>7} {'conc s':>7} {'w0 err':>7}"
     )
     if have_kratos:
         head += f" | {'Kratos s':>8} {'Kr it':>5} {'Kr w0 err':>9} {'ratio':>7}"
@@ -172,6 +177,7 @@ def main():
         line = (
             f"{len(T):>9} {o['setup']:>7.3f} {o['assembly']:>8.3f} {o['factorization']:>7.3f} {o['factorizations']:>5} "
             f"{o['iterations']:>6} {o['total']:>7.3f} {o['near_iterations']:>7} {o['near_time']:>7.3f} "
+            f"{o['conc_iterations']:>7} {o['conc_time']:>7.3f} "
             f"{o['w0'] / w_exact - 1:>+7.2%}" + ("" if o["converged"] else " (not converged)")
         )
         if have_kratos:

@@ -2,15 +2,10 @@
 
 #include <algorithm>
 #include <limits>
-#include <cstdlib>
-#include <Eigen/OrderingMethods>
 #include <map>
 #include <stdexcept>
 
 #include "loads.hpp"
-#ifdef PNEUFORM_METIS
-#include <metis.h>
-#endif
 
 namespace pneuform {
 
@@ -20,54 +15,8 @@ Model::Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vecto
   if (int(fixed_dof.size()) != 3 * nv_) throw std::invalid_argument("fixed_dof must have 3 entries per vertex");
   fid_.assign(3 * nv_, -1);
   nfree_ = 0;
-  {
-    // Free dofs numbered in a fill-reducing order of the vertex graph (the 3x3-block compressed
-    // graph: ~9x fewer entries than the dof graph), each vertex's free dofs together; the
-    // factorisations then use this order as is. METIS nested dissection when built with it
-    // (cmeel-metis), else AMD.
-    std::vector<int> node(nv_, -1), nodes;
-    for (int v = 0; v < nv_; ++v)
-      if (!fixed_dof[3 * v] || !fixed_dof[3 * v + 1] || !fixed_dof[3 * v + 2]) {
-        node[v] = int(nodes.size());
-        nodes.push_back(v);
-      }
-    const int nn = int(nodes.size());
-    std::vector<Eigen::Triplet<double>> nt;
-    nt.reserve(size_t(nf_) * 9);
-    for (int e = 0; e < nf_; ++e)
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) {
-          int i = node[triangles(e, a)], j = node[triangles(e, b)];
-          if (i >= 0 && j >= 0) nt.emplace_back(i, j, 1.0);
-        }
-    SpMat G(nn, nn);
-    G.setFromTriplets(nt.begin(), nt.end());
-    Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> Pinv;
-#ifdef PNEUFORM_METIS
-    if (nn > 0) {
-      std::vector<idx_t> xadj(nn + 1, 0), adj;
-      for (int j = 0; j < nn; ++j) {
-        for (SpMat::InnerIterator it(G, j); it; ++it)
-          if (it.row() != j) adj.push_back(it.row());
-        xadj[j + 1] = idx_t(adj.size());
-      }
-      idx_t n = nn;
-      std::vector<idx_t> perm(nn), iperm(nn);
-      idx_t opts[METIS_NOPTIONS];
-      METIS_SetDefaultOptions(opts);
-      if (METIS_NodeND(&n, xadj.data(), adj.data(), nullptr, opts, perm.data(), iperm.data()) == METIS_OK) {
-        Pinv.resize(nn);
-        for (int k = 0; k < nn; ++k) Pinv.indices()[k] = perm[k];  // perm[k]: old index at new position k
-      }
-    }
-#endif
-    if (nn > 0 && Pinv.size() != nn) Eigen::AMDOrdering<int>()(G, Pinv);
-    for (int k = 0; k < nn; ++k) {
-      const int v = nodes[Pinv.indices()[k]];
-      for (int c = 0; c < 3; ++c)
-        if (!fixed_dof[3 * v + c]) fid_[3 * v + c] = nfree_++;
-    }
-  }
+  for (int i = 0; i < 3 * nv_; ++i)
+    if (!fixed_dof[i]) fid_[i] = nfree_++;
   set_rest(rest);
   // rim: vertices of edges used by one triangle only
   std::map<std::pair<int, int>, int> count;

@@ -39,6 +39,7 @@ struct SolveOptions {
 struct SolveStats {
   bool converged = false;
   int iterations = 0, load_steps = 0, factorizations = 0;
+  long factor_nnz = 0;  // nonzeros of the last LDL^T factor L (fill of the ordering), 0 if none
   double residual = 0.0, load_factor = 0.0;
   // What accepted the last Newton solve: "tolerance" (max|r_free| <= tol * force scale) or
   // "round-off floor" (residual <= residual_floor, a worst-case bound, and a negligible Newton step).
@@ -106,9 +107,8 @@ class Model {
   SpMat K_;               // free-dof pattern (full, both triangles)
   std::vector<int> pos_;  // 81 per element: index into K_ values or -1
   std::vector<double> kvals_, rvals_;
-  // free dofs are numbered in a fill-reducing order already: no further ordering
-  Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::NaturalOrdering<int>> ldlt_;
-  Eigen::SparseLU<SpMat, Eigen::NaturalOrdering<int>> lu_;
+  Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::AMDOrdering<int>> ldlt_;
+  Eigen::SparseLU<SpMat, Eigen::COLAMDOrdering<int>> lu_;
   bool ldlt_analyzed_ = false, lu_analyzed_ = false;
   // last converged state, for adjoint solves
   bool have_state_ = false, state_factored_ = false, state_symmetric_ = true;

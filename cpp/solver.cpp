@@ -10,9 +10,6 @@
 // 1e-9, so the last iterations are (nearly) pure Newton and converge quadratically.
 // Non-conservative loads (follower pressure on a free rim, area load per current area) make the
 // tangent non-symmetric: then SparseLU is used and the line search runs on |r|.
-// Both factorisations take the free dofs in the order they are numbered in: a fill-reducing
-// order of the vertex graph computed once per model (see Model::Model), so no ordering is
-// recomputed per call and the LU keeps that order instead of COLAMD's (2.6x faster at 10k).
 //
 // Convergence: max|r_free| <= tol * max(max|f_int|, max|f_ext|) ("tolerance"). In badly conditioned
 // meshes (a sliver of height h amplifies the rounding of the current metric by ~1/h^2) that can
@@ -77,6 +74,7 @@ bool Model::factorize(double mu, bool symmetric, SolveStats& st) {
     }
     ldlt_.factorize(K_);
     ok = ldlt_.info() == Eigen::Success && nfree_ > 0 && ldlt_.vectorD().minCoeff() > 0.0;
+    if (ldlt_.info() == Eigen::Success) st.factor_nnz = long(ldlt_.matrixL().nestedExpression().nonZeros());
   } else {
     if (!lu_analyzed_) {
       lu_.analyzePattern(K_);

@@ -181,6 +181,7 @@ PYBIND11_MODULE(_membrane, m) {
             d["load_factors"] = st.load_factors;
             d["step_iterations"] = st.step_iterations;
             d["factorizations"] = st.factorizations;
+            d["factor_nnz"] = st.factor_nnz;
             d["mu_history"] = st.mu_history;
             d["time_assembly"] = st.t_assembly;
             d["time_factorization"] = st.t_factorization;

@@ -204,6 +204,18 @@ class FDMData:
             out[:, a] = np.bincount(u, f[:, a], n) - np.bincount(v, f[:, a], n)
         return out
 
+    def _support_rhs(self):
+        """``-D_NF x_F`` (nf, 3): the pull of the supports through the edges with one fixed end."""
+        u, v = self.edges[:, 0], self.edges[:, 1]
+        fu, fv = self.fidx[u], self.fidx[v]
+        b = np.zeros((len(self.free), 3))
+        for rows, other in ((fu, v), (fv, u)):
+            sel = (rows >= 0) & (self.fidx[other] < 0)
+            w = self.q[sel, None] * self.xyz[other[sel]]
+            for a in range(3):
+                b[:, a] += np.bincount(rows[sel], w[:, a], len(self.free))
+        return b
+
     def external(self, x, pressure, area_load, point_loads):
         p = np.zeros_like(x) if point_loads is None else np.array(point_loads, float)
         if self.loads is not None and (pressure or area_load):
@@ -237,9 +249,7 @@ class FDMData:
         geometric = self.loads is not None and (pressure != 0.0 or area_load != 0.0) and len(self.free) > 0
         # linear solve: loads independent of the geometry (also the start of continuation)
         x = self.xyz.copy()
-        xf = x.copy()
-        xf[self.free] = 0.0
-        b = -self.internal(xf)[self.free]
+        b = self._support_rhs()
         if point_loads is not None:
             b += point_loads[self.free]
         lu = None

@@ -395,7 +395,7 @@ def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteratio
         r, U = problem.residuals(res.vertices)
         return res, state, r, U
 
-    res, state, r, U = evaluate(s)
+    _, state, r, U = evaluate(s)
     f = float(r @ r)
     best["f"], best["s"] = f, s.copy()
     mu, nu = None, 2.0
@@ -442,7 +442,7 @@ def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteratio
                 xp[free] += dx.reshape(-1, 3)
                 problem.x = xp  # the linearised equilibrium predicts the new state: warm start
                 try:
-                    res_n, state_n, r_n, U_n = evaluate(snew)
+                    _, state_n, r_n, U_n = evaluate(snew)
                     fn = float(r_n @ r_n)
                 except (NoEquilibriumError, ConvergenceError):
                     problem.x = state.x
@@ -460,7 +460,7 @@ def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteratio
             return f <= fsmall, it - 1
         step = float(np.abs(snew - s).max())
         decrease = f - fn
-        s, res, state, r, U, f = snew, res_n, state_n, r_n, U_n, fn
+        s, state, r, U, f = snew, state_n, r_n, U_n, fn
         best["f"], best["s"] = f, s.copy()
         after_iteration(s)
         if decrease <= tol * f or step <= tol or f <= fsmall:

@@ -212,7 +212,6 @@ def run(scene, outdir, *, progress=False, method=None):
     span = float(fit_report["span"])
     say("fit: max deviation {:.4g} m ({:.3%} of span)".format(fit_report["max_deviation"], fit_report["max_deviation_ratio"] or 0))
     keys, V, _, faces = api.mesh_arrays(scene.target)
-    index = {k: i for i, k in enumerate(keys)}
     fkeys, _, fedges, _ = api.mesh_arrays(fitted)
     assert fkeys == keys
     forces = np.array([fitted.edge_attribute((keys[u], keys[v]), "force") for u, v in fedges], dtype=float)

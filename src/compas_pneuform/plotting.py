@@ -96,7 +96,7 @@ def plot_forcedensities(path, *, vertices, edges, forcedensities, fixed=(), reac
             scale = 0.1 * np.ptp(V, axis=0).max() / rmax
             ends = V[fixed] - scale * R  # the reaction the support exerts on the network, drawn into it
             ax.add_collection3d(Line3DCollection(np.stack([V[fixed], ends], axis=1), colors="g", linewidths=0.8))
-    fig.colorbar(sm, ax=ax, shrink=0.6, label="force density q (N/m)")
+    fig.colorbar(sm, ax=ax, shrink=0.6, pad=0.12, label="force density q (N/m)")
     return _save(fig, path)
 
 
@@ -123,7 +123,7 @@ def plot_thickness(path, *, vertices, faces, thickness, bounds=None, title=None)
     fig, ax = _axes(vertices, title or "Optimised membrane thickness")
     norm = Normalize(lo, hi if hi > lo else lo + 1.0)
     _faces(vertices, faces, t, ax, "viridis", norm)
-    fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=ax, shrink=0.6, label="thickness / standard membrane")
+    fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=ax, shrink=0.6, pad=0.12, label="thickness / standard membrane")
     return _save(fig, path)
 
 
@@ -152,5 +152,5 @@ def plot_deviation(path, *, vertices, faces, deviation, span=None, title=None):
         d.max() * unit, "% of span" if span else "m"))
     norm = Normalize(0.0, max(d.max() * unit, 1e-12))
     _faces(vertices, faces, per_face * unit, ax, "magma_r", norm)
-    fig.colorbar(ScalarMappable(norm=norm, cmap="magma_r"), ax=ax, shrink=0.6, label=label)
+    fig.colorbar(ScalarMappable(norm=norm, cmap="magma_r"), ax=ax, shrink=0.6, pad=0.12, label=label)
     return _save(fig, path)

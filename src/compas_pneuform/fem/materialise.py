@@ -63,6 +63,8 @@ __all__ = [
     "membrane_forces",
     "InitialMaterialisation",
     "initial_materialisation",
+    "scaled_rest",
+    "Evaluation",
     "MaterialiseProblem",
     "MaterialiseResult",
     "optimise",
