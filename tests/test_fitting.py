@@ -7,6 +7,7 @@ from compas_pneuform.equilibrium import FDMData, solve_equilibrium
 from compas_pneuform.errors import InputError
 from compas_pneuform.fitting import _Problem, fit_forcedensities
 from compas_pneuform.geometry import TriangleSurface
+from test_equilibrium import grid as equilibrium_grid
 
 
 def orient(faces, xyz, outward):
@@ -79,15 +80,10 @@ def half_cylinder(R, length, nt, ny, theta0=0.35, extend=0.0):
 
 
 def grid(nx, size=1.0):
-    t = np.linspace(-size / 2, size / 2, nx + 1)
-    X, Y = np.meshgrid(t, t, indexing="ij")
-    xyz = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
-    idx = np.arange(X.size).reshape(nx + 1, nx + 1)
-    edges = np.r_[np.c_[idx[:-1].ravel(), idx[1:].ravel()], np.c_[idx[:, :-1].ravel(), idx[:, 1:].ravel()]]
-    faces = np.c_[idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()]
-    fixed = np.unique(np.r_[idx[0], idx[-1], idx[:, 0], idx[:, -1]])
-    inner = ~np.isin(edges, fixed).all(axis=1)  # drop edges between two supports (no effect on the fit)
-    return xyz, edges[inner], faces.tolist(), fixed
+    """The flat square net of test_equilibrium without the edges between two supports (no effect on the fit)."""
+    xyz, edges, faces, fixed = equilibrium_grid(nx, size)
+    inner = ~np.isin(edges, fixed).all(axis=1)
+    return xyz, edges[inner], faces, fixed
 
 
 def test_cylinder_hoop_tension_is_pR():

@@ -391,7 +391,7 @@ def _levenberg_marquardt(problem, q, sbounds, maxiter, tol, best, after_iteratio
     s = np.clip(np.log(q), sbounds[0], sbounds[1])
 
     def evaluate(s):
-        res, state = problem.solve(np.exp(s))
+        res, state = problem.solve(np.exp(np.minimum(s, 700.0)))  # exp(700) ~ 1e304: no overflow
         r, U = problem.residuals(res.vertices)
         return res, state, r, U
 

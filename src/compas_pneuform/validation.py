@@ -281,11 +281,12 @@ def check_pressure_side(vertices, faces, pressure, *, source="mesh"):
     if not pressure > 0 or not len(faces):
         return
     x = np.asarray(vertices, dtype=float)
-    nz = 0.0
+    nz = plan = 0.0
     for face in faces:
         p = x[face]
-        nz += 0.5 * float(np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0)[2])
-    plan = sum(0.5 * abs(float(np.cross(x[f][:, :2], np.roll(x[f][:, :2], -1, axis=0)).sum())) for f in faces)
+        az = 0.5 * float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - p[:, 1] * np.roll(p[:, 0], -1)))
+        nz += az
+        plan += abs(az)
     if nz < -1e-9 * max(plan, 1e-300):
         raise InputError("{}: the face normals point down (summed vector area z = {:.4g} m^2): the pressure of {:g} Pa "
                          "would push the membrane down; reverse the orientation of the faces".format(source, nz, pressure))
