@@ -174,3 +174,26 @@ def test_simulate_needs_membrane_and_material():
     scene = Scene(membrane=grid_mesh(2), supports="boundary", material={"E": 1e6})
     with pytest.raises(SceneError, match="material.nu"):
         api.simulate(scene)
+
+
+def test_simulate_holds_supports_at_their_anchors(tmp_path):
+    """A rest membrane 10 % smaller than its anchors (as the pipeline writes it): uniform stretch 1/0.9, exactly."""
+    import compas
+
+    rest = grid_mesh(4, size=2.0)
+    for key in rest.vertices():
+        x, y, _ = rest.vertex_coordinates(key)
+        rest.vertex_attributes(key, "xyz", [1.0 + 0.9 * (x - 1.0), 1.0 + 0.9 * (y - 1.0), 0.0])
+    for key in rest.vertices_on_boundary():
+        x, y, _ = rest.vertex_coordinates(key)
+        rest.vertex_attribute(key, "is_support", True)
+        rest.vertex_attribute(key, "anchor", [1.0 + (x - 1.0) / 0.9, 1.0 + (y - 1.0) / 0.9, 0.0])
+    compas.json_dump(rest, tmp_path / "rest.json")
+    scene = Scene.from_dict({"membrane": "rest.json", "supports": "mesh", "effects": [],
+                             "material": {"E": 5e6, "nu": 0.38, "thickness": 1e-3}}, folder=str(tmp_path))
+    deformed, report = api.simulate(scene)
+    assert report["converged"]
+    for key in rest.vertices():
+        x, y, _ = rest.vertex_coordinates(key)
+        expected = [1.0 + (x - 1.0) / 0.9, 1.0 + (y - 1.0) / 0.9, 0.0]
+        assert deformed.vertex_coordinates(key) == pytest.approx(expected, abs=1e-9)

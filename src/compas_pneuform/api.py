@@ -343,7 +343,10 @@ def simulate(scene):
     else:
         raise SceneError("thickness: give per-face \"thickness\" or material.thickness (m)")
     reserved = ("rest_vertices", "triangles", "fixed", "E", "nu", "thickness", "pressure", "area_load", "membrane_density",
-                "point_loads")
+                "point_loads", "fixed_positions")
+    # supports of a rest membrane written by the pipeline are held at their "anchor" (m), others where they are
+    anchors = [membrane.vertex_attribute(keys[i], "anchor") for i in fixed]
+    fixed_positions = np.array([a if a is not None else vertices[i] for a, i in zip(anchors, fixed)], dtype=float)
     settings = _settings(scene, "simulate", [simulate_membrane, MembraneModel.solve], reserved)
     from .validation import check_pressure_side
     from .validation import face_quality
@@ -361,6 +364,7 @@ def simulate(scene):
             area_load=scene.area_load,
             membrane_density=scene.membrane_density,
             point_loads=scene.point_loads(membrane),
+            fixed_positions=fixed_positions.reshape(-1, 3),
             **settings,
         )
     except ConvergenceError as e:

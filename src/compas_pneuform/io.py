@@ -195,7 +195,13 @@ def _build(data, source):
                 raise InputError("{}: vertex {} has coordinate {}={!r} (must be a finite number)".format(source, k, name, value))
             xyz.append(float(value))
         support = any(bool(attr.get(flag, vdefault.get(flag, False))) for flag in SUPPORT_FLAGS)
-        vertices[k] = (xyz, support)
+        anchor = attr.get("anchor")
+        if anchor is not None:
+            if not (isinstance(anchor, list) and len(anchor) == 3 and all(
+                    isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in anchor)):
+                raise InputError("{}: vertex {} has anchor={!r} (must be [x, y, z] in m)".format(source, k, anchor))
+            anchor = [float(c) for c in anchor]
+        vertices[k] = (xyz, support, anchor)
 
     faces = {}
     for fkey, fverts in data["face"].items():
@@ -233,7 +239,7 @@ def _read_meshio(path):
         bad = [c for c in xyz if not math.isfinite(c)]
         if bad:
             raise InputError("{}: vertex {} has a non-finite coordinate {}".format(path, i, bad[0]))
-        vertices[i] = (xyz[:3], bool(flags[i]) if flags is not None else False)
+        vertices[i] = (xyz[:3], bool(flags[i]) if flags is not None else False, None)
     faces = {}
     for block in m.cells:
         if block.type in ("triangle", "quad", "polygon") or block.type.startswith("polygon"):
@@ -257,8 +263,10 @@ def _assemble(vertices, faces, source):
     check_mesh([vertices[k][0] for k in vkeys], [[index[v] for v in fverts] for fverts in faces.values()],
                vertex_keys=vkeys, face_keys=list(faces), source=source)
     mesh = Mesh()
-    for key, (xyz, support) in vertices.items():
+    for key, (xyz, support, anchor) in vertices.items():
         mesh.add_vertex(key=key, x=xyz[0], y=xyz[1], z=xyz[2], is_support=support)
+        if anchor is not None:  # where a support of a rest membrane is held (m), see pipeline
+            mesh.vertex_attribute(key, "anchor", anchor)
     for fkey, fverts in faces.items():
         mesh.add_face(fverts, fkey=fkey)
     return mesh
