@@ -7,8 +7,9 @@ sides). With them, Newton's method on ``R`` uses the exact tangent ``K = D (x) I
 backtracking line search and, if a full step fails, continuation in the load factor (pressure and
 area load scaled together) with step halving. Above the pressure ceiling (a limit point; for fixed
 ``q`` roughly ``2 q / a`` with ``a`` the half span) no equilibrium exists: the continuation stalls,
-or the determinant of ``K`` changes sign, and :class:`~compas_pneuform.errors.NoEquilibriumError`
-is raised with the last load that was reached. A NaN mesh is never returned.
+or the determinant of ``K`` changes sign, or (``q > 0``) a real eigenvalue of ``K`` turns negative
+(a pair crossing zero together leaves the determinant's sign unchanged), and
+:class:`~compas_pneuform.errors.NoEquilibriumError` is raised with the last load that was reached. A NaN mesh is never returned.
 
 Sparsity patterns are built once per network in :class:`FDMData` (like compas_fd's
 ``FDNumericalData``); changing ``q`` only refreshes values.
@@ -19,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.linalg import splu
+from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigs, splu
 
 from .errors import ConvergenceError, InputError, NoEquilibriumError
 from .loads import FaceLoads, SparsePattern
@@ -27,6 +28,8 @@ from .loads import FaceLoads, SparsePattern
 __all__ = ["EquilibriumResult", "FDMData", "solve_equilibrium"]
 
 MIN_LOAD_STEP = 1e-3  # smallest continuation step, relative to the load factor reached
+DENSE_EIG_MAX = 100  # tangents up to this size: all eigenvalues (dense); larger: the few nearest zero
+NEAR_ZERO_EIGS = 4  # eigenvalues of K nearest zero checked for a sign change (ARPACK, shift-invert)
 
 
 class EquilibriumResult(NamedTuple):
@@ -66,6 +69,32 @@ def _det_sign(lu):
     return s * _perm_parity(lu.perm_r) * _perm_parity(lu.perm_c)
 
 
+def _negative_eigenvalues(K, lu):
+    """``(real, all)``: numbers of eigenvalues of the tangent ``K`` that are real and negative, and
+    that have a negative real part; all eigenvalues for small ``K``, else the :data:`NEAR_ZERO_EIGS`
+    nearest zero (shift-invert Arnoldi on the factor ``lu``). ``None`` if ARPACK fails.
+
+    ``det(K)`` only sees an odd number of real eigenvalues crossing zero; a pair (e.g. two symmetric
+    chains reaching their limit together) leaves its sign unchanged. A real pair crossing zero adds
+    to both counts; a complex pair entering the left half plane (K stays regular) only to ``all``,
+    and a complex pair splitting on the negative real axis only to ``real``.
+    """
+    n = K.shape[0]
+    if n <= DENSE_EIG_MAX:
+        ev = np.linalg.eigvals(K.toarray())
+    else:
+        op = LinearOperator((n, n), matvec=lambda v: lu.solve(np.asarray(v, dtype=float).ravel()), dtype=float)
+        v0 = np.random.default_rng(0).standard_normal(n)  # reproducible, not orthogonal to symmetric modes
+        try:
+            ev = 1.0 / eigs(op, k=NEAR_ZERO_EIGS, which="LM", ncv=min(n - 1, 3 * NEAR_ZERO_EIGS), tol=1e-4, v0=v0,
+                            return_eigenvectors=False)
+        except (ArpackNoConvergence, ArpackError):
+            return None
+    neg = ev.real < 0
+    real = np.abs(ev.imag) <= 1e-3 * np.abs(ev)
+    return int(np.count_nonzero(neg & real)), int(np.count_nonzero(neg))
+
+
 def _factor_spd(A):
     return splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
@@ -77,6 +106,7 @@ class _State:
     lu: object = None  # factor of K (3nf) at x, or None
     lu_x: np.ndarray = None  # the x at which lu was computed
     dlu: object = None  # factor of D (nf), when the loads do not follow the geometry
+    negative: tuple = (0, 0)  # _negative_eigenvalues of K at x (K = D (x) I_3 > 0 at the start)
 
 
 @dataclass
@@ -268,6 +298,10 @@ class FDMData:
             state = _State(x, 1.0, dlu=lu)
             return self._result(state, pressure, area_load, point_loads, tol, iterations, 0, return_state)
         refsign = 1 if np.all(self.q > 0) else (_det_sign(lu) if lu is not None else _det_sign(_factor_spd(self.D)))
+        # q > 0: K = D (x) I_3 is positive definite at the start of the path, so any real negative
+        # eigenvalue of K at a converged state means the path crossed a limit point (or jumped to a
+        # branch beyond one). With q of mixed sign only the determinant sign is compared.
+        eigcheck = bool(np.all(self.q > 0))
         start = _State(x, 0.0)
         steps = 0
         if x0 is not None:
@@ -276,7 +310,8 @@ class FDMData:
                 raise InputError(f"x0 must be a finite ({len(x)}, 3) array")
             xw = x.copy()
             xw[self.free] = x0[self.free]
-            st, its = self._newton(_State(xw, 1.0), 1.0, pressure, area_load, point_loads, tol, maxiter, refsign)
+            st, its = self._newton(_State(xw, 1.0), 1.0, pressure, area_load, point_loads, tol, maxiter, refsign,
+                                   eigcheck)
             iterations += its
             if st is not None:
                 return self._result(st, pressure, area_load, point_loads, tol, iterations, 1, return_state)
@@ -288,7 +323,8 @@ class FDMData:
         state, dlam = start, 1.0
         while state.lam < 1.0:
             target = min(1.0, state.lam + dlam)
-            st, its = self._newton(state, target, pressure, area_load, point_loads, tol, maxiter, refsign)
+            st, its = self._newton(state, target, pressure, area_load, point_loads, tol, maxiter, refsign,
+                                   eigcheck)
             iterations += its
             if st is not None:
                 state = st
@@ -319,8 +355,14 @@ class FDMData:
         P = self.external(x, p, w, point_loads)
         return (self.internal(x) - P)[self.free], P
 
-    def _newton(self, state, lam, pressure, area_load, point_loads, tol, maxiter, refsign):
-        """Newton at load factor ``lam`` from ``state``; returns (_State or None, iterations)."""
+    def _newton(self, state, lam, pressure, area_load, point_loads, tol, maxiter, refsign, eigcheck=False):
+        """Newton at load factor ``lam`` from ``state``; returns (_State or None, iterations).
+
+        ``refsign`` is the sign of det K at the start of the path; a converged state whose tangent
+        has another determinant sign, or (with ``eigcheck``) more real negative eigenvalues than the
+        tangent at ``state`` that did not come from complex pairs, lies beyond a limit point and is
+        rejected (None).
+        """
         p, w = lam * pressure, lam * area_load
         x = state.x.copy()
         R, P = self._free_residual(x, p, w, point_loads)
@@ -332,9 +374,15 @@ class FDMData:
             if np.abs(R).max() <= tol * self._scale(x, P):
                 if lu is not None and _det_sign(lu) != refsign:
                     return None, it  # passed a limit point: unstable branch
-                return _State(x, lam, lu, lux), it - 1
+                negative = state.negative
+                if lu is not None and eigcheck:
+                    negative = _negative_eigenvalues(K, lu) or state.negative
+                    if negative[0] > state.negative[0] and negative[1] > state.negative[1]:
+                        return None, it  # an even number of real eigenvalues crossed zero
+                return _State(x, lam, lu, lux, negative=negative), it - 1
             try:
-                lu = splu(self._tangent(x, p, w).tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
+                K = self._tangent(x, p, w).tocsc()
+                lu = splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
             except RuntimeError:
                 return None, it
             lux = x.copy()

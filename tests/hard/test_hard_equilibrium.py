@@ -89,11 +89,10 @@ def test_strip_below_its_ceiling_is_the_analytic_arc(fraction):
     assert np.abs(radius - R).max() <= 1e-9 * R
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "above p* the linear strip problem still has a solution: an arc winding more than 360 degrees "
-    "(self-penetrating), returned as converged. det(K) does not change sign (a pair of real eigenvalues "
-    "crosses zero), so the determinant check of equilibrium._newton cannot see the ceiling."))
 def test_strip_above_its_ceiling_is_no_equilibrium():
+    """Above p* the strip still has a solution, an arc winding more than 360 degrees (self-penetrating);
+    det(K) keeps its sign there (a pair of real eigenvalues crosses zero), so only the eigenvalue check
+    of equilibrium._newton rejects it and the continuation stalls at the ceiling."""
     n, a, b = 20, 1.0, 0.2
     V, E, fixed, F = strip(n, a, b)
     pstar = 4 * Q / b * np.tan(np.pi / n)
