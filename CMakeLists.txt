@@ -14,11 +14,28 @@ execute_process(
   OUTPUT_VARIABLE CMEEL_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
 find_package(Eigen3 3.4 CONFIG REQUIRED HINTS "${CMEEL_PREFIX}")
 
-add_library(pneuform_core STATIC cpp/membrane.cpp cpp/loads.cpp cpp/model.cpp cpp/solver.cpp)
+# Instruction set. The dense kernels of the supernodal Cholesky (Eigen GEMM/LLT/TRSM) run about
+# 2x faster with AVX2+FMA than with the SSE2 of the x86-64 baseline (10k-triangle disc tangent:
+# 31 ms -> 16 ms per factorisation), so a local source build (what `pip install .` does) targets
+# the building machine. For a portable binary (wheels for other machines) build with
+#   pip install . -Ccmake.define.PNEUFORM_NATIVE=OFF
+# (the choice is cached in the build directory build/<wheel tag>: pass =ON to go back).
+# The flag goes on every target: Eigen's fixed-size alignment must agree across translation units.
+option(PNEUFORM_NATIVE "Compile for the building machine's instruction set (-march=native)" ON)
+include(CheckCXXCompilerFlag)
+set(PNEUFORM_ARCH_FLAGS "")
+if(PNEUFORM_NATIVE)
+  check_cxx_compiler_flag(-march=native PNEUFORM_HAS_MARCH_NATIVE)
+  if(PNEUFORM_HAS_MARCH_NATIVE)
+    set(PNEUFORM_ARCH_FLAGS -march=native)
+  endif()
+endif()
+
+add_library(pneuform_core STATIC cpp/membrane.cpp cpp/loads.cpp cpp/model.cpp cpp/solver.cpp cpp/cholesky.cpp)
 target_include_directories(pneuform_core PUBLIC cpp)
 target_link_libraries(pneuform_core PUBLIC Eigen3::Eigen)
 set_target_properties(pneuform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_compile_options(pneuform_core PRIVATE -O3)
+target_compile_options(pneuform_core PUBLIC -O3 ${PNEUFORM_ARCH_FLAGS})
 
 pybind11_add_module(_membrane cpp/bindings/membrane_bindings.cpp)
 target_link_libraries(_membrane PRIVATE pneuform_core)

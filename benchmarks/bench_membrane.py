@@ -3,7 +3,8 @@
 Times model set-up (pattern, fill-reducing order), assembly, factorisation, Newton iterations and
 total for a solve from the flat, stress-free disc, a re-solve near the solution (+10 %
 pressure from the converged state) and, from the same state, the pipeline's common case: an
-added concrete load per current area (0.2 p, non-symmetric tangent, SparseLU). When KratosMultiphysics and its
+added concrete load per current area (0.2 p, non-symmetric tangent: GMRES preconditioned by the
+Cholesky factor of its symmetric part). When KratosMultiphysics and its
 StructuralMechanicsApplication are importable, Kratos' MembraneElement3D3N (with
 SurfaceLoadCondition3D3N pressure and a Newton-Raphson strategy) runs on the same meshes in the
 same run (in a subprocess, so that its OpenMP threads do not load our timings) and the ratios
@@ -51,7 +52,7 @@ def run_ours(V, T, rim, p):
     setup = time.perf_counter() - t0
     res = model.solve(thickness=H, pressure=p)
     near = model.solve(thickness=H, pressure=1.1 * p, x0=res.vertices)
-    # the pipeline's common case: concrete weight per current area on top (non-symmetric, SparseLU)
+    # the pipeline's common case: concrete weight per current area on top (non-symmetric tangent)
     conc = model.solve(thickness=H, pressure=p, area_load=0.2 * p, x0=res.vertices)
     i = res.info
     return dict(

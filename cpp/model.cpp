@@ -54,6 +54,12 @@ Model::Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vecto
         const int* p = std::lower_bound(inner + outer[j], inner + outer[j + 1], i);
         pos_[size_t(e) * 81 + r * 9 + c] = int(p - inner);
       }
+  tpos_.resize(K_.nonZeros());
+  for (int j = 0; j < nfree_; ++j)
+    for (int q = outer[j]; q < outer[j + 1]; ++q) {
+      const int i = inner[q];
+      tpos_[q] = int(std::lower_bound(inner + outer[i], inner + outer[i + 1], j) - inner);
+    }
   kvals_.assign(K_.nonZeros(), 0.0);
   rvals_.assign(K_.nonZeros(), 0.0);
 }

@@ -3,11 +3,11 @@
 #pragma once
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
-#include <Eigen/SparseCholesky>
 #include <Eigen/SparseLU>
 #include <string>
 #include <vector>
 
+#include "cholesky.hpp"
 #include "membrane.hpp"
 
 namespace pneuform {
@@ -39,7 +39,7 @@ struct SolveOptions {
 struct SolveStats {
   bool converged = false;
   int iterations = 0, load_steps = 0, factorizations = 0;
-  long factor_nnz = 0;  // nonzeros of the last LDL^T factor L (fill of the ordering), 0 if none
+  long factor_nnz = 0;  // entries of the Cholesky factor L (lower triangle, supernodal), 0 if none
   double residual = 0.0, load_factor = 0.0;
   // What accepted the last Newton solve: "tolerance" (max|r_free| <= tol * force scale) or
   // "round-off floor" (residual <= residual_floor, a worst-case bound, and a negligible Newton step).
@@ -107,11 +107,20 @@ class Model {
   SpMat K_;               // free-dof pattern (full, both triangles)
   std::vector<int> pos_;  // 81 per element: index into K_ values or -1
   std::vector<double> kvals_, rvals_;
-  Eigen::SimplicialLDLT<SpMat, Eigen::Lower, Eigen::AMDOrdering<int>> ldlt_;
+  // Symmetric tangent: Cholesky (analysed once per model). Non-symmetric tangent K: GMRES on K
+  // preconditioned by the Cholesky factor of its symmetric part (K + K^T)/2 when that is positive
+  // definite (then K is nonsingular), else, or when GMRES does not converge, SparseLU.
+  SparseCholesky chol_;
   Eigen::SparseLU<SpMat, Eigen::COLAMDOrdering<int>> lu_;
-  bool ldlt_analyzed_ = false, lu_analyzed_ = false;
+  std::vector<int> tpos_;     // index in K_'s values of the transposed entry
+  std::vector<double> svals_;  // symmetric part of K_ (non-symmetric case)
+  bool lu_analyzed_ = false;
+  bool nonsym_ = false;   // the last factorisation was of a non-symmetric matrix
+  bool precond_ = false;  // ... and chol_ holds its symmetric part (GMRES); else lu_ holds K_
+  bool lu_factor();       // SparseLU of the current K_ values
+  Eigen::VectorXd gmres(const Eigen::VectorXd& b, bool transpose, bool& converged) const;
   // last converged state, for adjoint solves
-  bool have_state_ = false, state_factored_ = false, state_symmetric_ = true;
+  bool have_state_ = false, state_factored_ = false;
   Eigen::VectorXd xstate_;
   Loads lstate_;
 };

@@ -1,5 +1,6 @@
-// Newton-Raphson on the total potential with an exact tangent, Armijo line search, sparse LDL^T
-// (symbolic analysis once per model), automatic load stepping and a regularised start.
+// Newton-Raphson on the total potential with an exact tangent, Armijo line search, sparse
+// supernodal Cholesky (cholesky.hpp; symbolic analysis once per model), automatic load stepping
+// and a regularised start.
 //
 // Regularisation: the tangent is factorised as K + mu E R, where R is the geometric stiffness of
 // a unit isotropic prestress (a Laplacian on the rest mesh, positive definite once fixed dofs
@@ -9,7 +10,9 @@
 // fails, mu becomes max(10 mu, 1e-4); after a full step it shrinks tenfold and drops to 0 below
 // 1e-9, so the last iterations are (nearly) pure Newton and converge quadratically.
 // Non-conservative loads (follower pressure on a free rim, area load per current area) make the
-// tangent non-symmetric: then SparseLU is used and the line search runs on |r|.
+// tangent non-symmetric: then it is solved by GMRES preconditioned with the Cholesky factor of its
+// symmetric part (or SparseLU when that part is not positive definite or GMRES stalls) and the
+// line search runs on |r|.
 //
 // Convergence: max|r_free| <= tol * max(max|f_int|, max|f_ext|) ("tolerance"). In badly conditioned
 // meshes (a sliver of height h amplifies the rounding of the current metric by ~1/h^2) that can
@@ -67,30 +70,112 @@ bool Model::factorize(double mu, bool symmetric, SolveStats& st) {
   const double s = mu * E_;
   for (size_t i = 0; i < kvals_.size(); ++i) v[i] = kvals_[i] + s * rvals_[i];
   bool ok;
+  if (!chol_.analyzed()) chol_.analyze(K_);
+  nonsym_ = !symmetric;
+  precond_ = false;
   if (symmetric) {
-    if (!ldlt_analyzed_) {
-      ldlt_.analyzePattern(K_);
-      ldlt_analyzed_ = true;
-    }
-    ldlt_.factorize(K_);
-    ok = ldlt_.info() == Eigen::Success && nfree_ > 0 && ldlt_.vectorD().minCoeff() > 0.0;
-    if (ldlt_.info() == Eigen::Success) st.factor_nnz = long(ldlt_.matrixL().nestedExpression().nonZeros());
+    ok = nfree_ > 0 && chol_.factorize(K_.valuePtr());
   } else {
-    if (!lu_analyzed_) {
-      lu_.analyzePattern(K_);
-      lu_analyzed_ = true;
-    }
-    lu_.factorize(K_);
-    ok = lu_.info() == Eigen::Success;
+    svals_.resize(kvals_.size());
+    for (size_t i = 0; i < svals_.size(); ++i) svals_[i] = 0.5 * (v[i] + v[tpos_[i]]);
+    precond_ = nfree_ > 0 && chol_.factorize(svals_.data());
+    ok = precond_ || lu_factor();
   }
+  st.factor_nnz = long(chol_.nnz_factor());
   ++st.factorizations;
   st.mu_history.push_back(ok ? mu : -mu - 1.0);
   st.t_factorization += now() - t0;
   return ok;
 }
 
+bool Model::lu_factor() {
+  if (!lu_analyzed_) {
+    lu_.analyzePattern(K_);
+    lu_analyzed_ = true;
+  }
+  lu_.factorize(K_);
+  return lu_.info() == Eigen::Success;
+}
+
+// Restarted GMRES(30) on K x = b (or K^T x = b), right-preconditioned by the Cholesky factor M of
+// the symmetric part S of K. With S positive definite, M^-1 K = I + S^-1 A (A the antisymmetric
+// part) has its eigenvalues on the line 1 + i t, |t| <= ||S^-1/2 A S^-1/2||: small for load
+// stiffnesses that are a perturbation of the membrane's, so a few iterations suffice.
+// Converged: ||b - K x|| <= max(1e-12 ||b||, 1e-15 ||K||_1 ||x||) (the second: a backward error a
+// direct solver would give; the attainable residual grows with the conditioning of K). Not
+// converged after 120 iterations or when a restart cycle does not halve the residual.
+Eigen::VectorXd Model::gmres(const Eigen::VectorXd& b, bool transpose, bool& converged) const {
+  const int n = nfree_, m = 30, maxit = 120;
+  double knorm = 0.0;
+  for (int j = 0; j < nfree_; ++j) knorm = std::max(knorm, K_.col(j).cwiseAbs().sum());
+  double tol = 1e-12 * b.norm();
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(n), r = b, w(n), z(n);
+  Eigen::MatrixXd V(n, m + 1), H = Eigen::MatrixXd::Zero(m + 1, m);
+  Eigen::VectorXd g(m + 1), cs(m), sn(m);
+  auto apply = [&](const Eigen::VectorXd& v, Eigen::VectorXd& out) {
+    if (transpose)
+      out.noalias() = K_.transpose() * v;
+    else
+      out.noalias() = K_ * v;
+  };
+  converged = false;
+  int total = 0;
+  double beta = r.norm(), previous = std::numeric_limits<double>::infinity();
+  while (beta > tol && beta <= 0.5 * previous && total < maxit) {
+    previous = beta;
+    V.col(0) = r / beta;
+    g.setZero();
+    g[0] = beta;
+    int j = 0;
+    while (j < m && total < maxit) {
+      z = chol_.solve(V.col(j));
+      apply(z, w);
+      for (int pass = 0; pass < 2; ++pass)  // modified Gram-Schmidt, twice
+        for (int i = 0; i <= j; ++i) {
+          const double h = w.dot(V.col(i));
+          H(i, j) += h;
+          w -= h * V.col(i);
+        }
+      H(j + 1, j) = w.norm();
+      if (H(j + 1, j) > 0.0) V.col(j + 1) = w / H(j + 1, j);
+      for (int i = 0; i < j; ++i) {
+        const double t = cs[i] * H(i, j) + sn[i] * H(i + 1, j);
+        H(i + 1, j) = -sn[i] * H(i, j) + cs[i] * H(i + 1, j);
+        H(i, j) = t;
+      }
+      const double den = std::hypot(H(j, j), H(j + 1, j));
+      cs[j] = H(j, j) / den;
+      sn[j] = H(j + 1, j) / den;
+      H(j, j) = den;
+      H(j + 1, j) = 0.0;
+      g[j + 1] = -sn[j] * g[j];
+      g[j] *= cs[j];
+      ++j;
+      ++total;
+      if (std::abs(g[j]) <= tol || !(den > 0.0)) break;
+    }
+    const Eigen::VectorXd y = H.topLeftCorner(j, j).triangularView<Eigen::Upper>().solve(g.head(j));
+    x += chol_.solve(V.leftCols(j) * y);
+    H.setZero();
+    apply(x, w);
+    r = b - w;
+    beta = r.norm();
+    tol = std::max(1e-12 * b.norm(), 1e-15 * knorm * x.norm());
+    if (!std::isfinite(beta)) break;
+  }
+  converged = beta <= tol && x.allFinite();
+  return x;
+}
+
 Eigen::VectorXd Model::solve_free(const Eigen::VectorXd& b, bool transpose) {
-  if (state_symmetric_) return ldlt_.solve(b);
+  if (!nonsym_) return chol_.solve(b);
+  if (precond_) {
+    bool converged;
+    Eigen::VectorXd x = gmres(b, transpose, converged);
+    if (converged) return x;
+    precond_ = false;  // from now on this K_ is solved by LU
+    if (!lu_factor()) return Eigen::VectorXd::Constant(b.size(), std::numeric_limits<double>::quiet_NaN());
+  }
   if (transpose) return lu_.transpose().solve(b);
   return lu_.solve(b);
 }
@@ -98,7 +183,6 @@ Eigen::VectorXd Model::solve_free(const Eigen::VectorXd& b, bool transpose) {
 bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOptions& o, double& mu,
                    SolveStats& st, int& its) {
   const bool sym = L.conservative();
-  state_symmetric_ = sym;
   Eigen::VectorXd r, rt, rf(nfree_), d(nfree_), xt;
   double scale, eabs, st_scale, st_eabs;
   double rn_prev = std::numeric_limits<double>::infinity();
@@ -245,7 +329,6 @@ SolveStats Model::solve(Eigen::VectorXd& x, const Eigen::VectorXd& xfix, const L
     have_state_ = true;
     xstate_ = x;
     lstate_ = L;
-    state_symmetric_ = L.conservative();
   }
   st.t_total = now() - t0;
   return st;
@@ -259,11 +342,11 @@ Eigen::VectorXd Model::adjoint(const Eigen::VectorXd& rhs) {
     evaluate(xstate_, lstate_, 1.0, r, scale, eabs, true);
     SolveStats st;
     if (!factorize(0.0, lstate_.conservative(), st)) {
-      // an LDL^T with negative pivots still solves a nonsingular symmetric system
-      if (!lstate_.conservative() || ldlt_.info() != Eigen::Success)
+      // symmetric but not positive definite (a converged state may be unstable): LU still
+      // solves a nonsingular system
+      if (!lstate_.conservative() || !factorize(0.0, false, st))
         throw std::runtime_error("adjoint: the tangent at the converged state is singular");
     }
-    state_symmetric_ = lstate_.conservative();
     state_factored_ = true;
   }
   Eigen::VectorXd b(nfree_);

@@ -40,8 +40,9 @@ def test_linear_solve_matches_compas_fd():
 
 def test_no_pressure_means_one_linear_solve(monkeypatch):
     calls = []
-    real = eq.splu
-    monkeypatch.setattr(eq, "splu", lambda *a, **k: calls.append(1) or real(*a, **k))
+    for name in ("_factor_spd", "splu"):  # factorisations of D (Cholesky) and of a tangent (SuperLU)
+        real = getattr(eq, name)
+        monkeypatch.setattr(eq, name, lambda *a, _real=real, **k: calls.append(1) or _real(*a, **k))
 
     def forbidden(*a, **k):
         raise AssertionError("face loads evaluated although no pressure/area load was requested")

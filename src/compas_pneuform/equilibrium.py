@@ -23,6 +23,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigs, splu
 
 from .errors import ConvergenceError, InputError, NoEquilibriumError
+from .fem._membrane import SparseCholesky
 from .loads import FaceLoads, SparsePattern
 
 __all__ = ["EquilibriumResult", "FDMData", "solve_equilibrium"]
@@ -64,6 +65,9 @@ def _perm_parity(perm):
 
 
 def _det_sign(lu):
+    """Sign of the determinant of the matrix factorised by ``lu`` (+1 for a Cholesky factor)."""
+    if isinstance(lu, SparseCholesky):
+        return 1
     d = lu.U.diagonal()
     s = -1 if np.count_nonzero(d < 0) % 2 else 1
     return s * _perm_parity(lu.perm_r) * _perm_parity(lu.perm_c)
@@ -95,7 +99,24 @@ def _negative_eigenvalues(K, lu):
     return int(np.count_nonzero(neg & real)), int(np.count_nonzero(neg))
 
 
-def _factor_spd(A):
+def _factor_spd(A, data=None):
+    """Factor of the symmetric force density matrix ``A`` (CSC) with a ``.solve(b)`` for b (nf,) or (nf, k).
+
+    The supernodal Cholesky of the C++ core when ``A`` is positive definite (always for q > 0 and
+    every free vertex connected to a support); its symbolic analysis is done once per ``data``
+    (:class:`FDMData`, whose pattern of ``D`` is fixed) and shared by all its factors, each of
+    which stays valid. Otherwise (q of mixed sign, or singular) SuperLU in symmetric mode, which
+    raises ``RuntimeError`` when ``A`` is exactly singular and gives :func:`_det_sign`.
+    """
+    like = getattr(data, "_chol", None)
+    try:
+        chol = SparseCholesky(A, like=like)
+    except ValueError:  # another pattern than the one analysed: analyse it
+        like, chol = None, SparseCholesky(A)
+    if data is not None and like is None:
+        data._chol = chol
+    if chol.factorize(A):
+        return chol
     return splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
 
@@ -286,7 +307,7 @@ class FDMData:
         iterations = 0
         if not geometric or x0 is None:
             try:
-                lu = _factor_spd(self.D)
+                lu = _factor_spd(self.D, self)
                 sol = lu.solve(b)
             except RuntimeError:
                 raise InputError("the force density matrix is singular (check q and the supports)") from None
@@ -297,7 +318,7 @@ class FDMData:
         if not geometric:
             state = _State(x, 1.0, dlu=lu)
             return self._result(state, pressure, area_load, point_loads, tol, iterations, 0, return_state)
-        refsign = 1 if np.all(self.q > 0) else (_det_sign(lu) if lu is not None else _det_sign(_factor_spd(self.D)))
+        refsign = 1 if np.all(self.q > 0) else _det_sign(lu if lu is not None else _factor_spd(self.D, self))
         # q > 0: K = D (x) I_3 is positive definite at the start of the path, so any real negative
         # eigenvalue of K at a converged state means the path crossed a limit point (or jumped to a
         # branch beyond one). With q of mixed sign only the determinant sign is compared.
@@ -316,7 +337,7 @@ class FDMData:
             if st is not None:
                 return self._result(st, pressure, area_load, point_loads, tol, iterations, 1, return_state)
             # warm start failed: continuation from the linear solution
-            lu = _factor_spd(self.D)
+            lu = _factor_spd(self.D, self)
             x[self.free] = lu.solve(b)
             iterations += 1
             start = _State(x, 0.0)
@@ -428,7 +449,7 @@ class FDMData:
         geometric = self.loads is not None and (pressure or area_load)
         if not geometric:
             if state.dlu is None:
-                state.dlu = _factor_spd(self.D)
+                state.dlu = _factor_spd(self.D, self)
             lu = state.dlu
             return lambda rhs, trans=False: lu.solve(np.asarray(rhs, float).reshape(-1, 3))
         if state.lu is None or state.lu_x is None or not np.array_equal(state.lu_x, state.x):

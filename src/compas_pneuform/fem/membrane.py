@@ -19,15 +19,18 @@ Loads (each only computed when non-zero):
   i.e. conserved mass), along -z.
 * ``point_loads`` (n, 3) N, dead loads.
 
-Solver: Newton-Raphson with the exact tangent, sparse LDL^T (Eigen ``SimplicialLDLT``, symbolic
-analysis once per model) and an Armijo line search on the total potential; with a
-non-conservative load (free-rim follower pressure, current-area load) the tangent is
-non-symmetric and Eigen ``SparseLU`` is used with the line search on the residual norm. A flat,
-stress-free start has a singular tangent: the factorised matrix is then ``K + mu E R``, with
-``R`` the geometric stiffness of a unit isotropic prestress; ``mu`` grows (to 1e-4, then x10)
-while the factor is not positive definite or the step fails, and shrinks x10 after each full
-step down to exactly 0, so the final iterations are pure Newton. When a load level does not
-converge within ``maxiter`` the solver steps the load automatically (halving the increment).
+Solver: Newton-Raphson with the exact tangent, a sparse supernodal Cholesky factorisation of the
+C++ core (``_membrane.SparseCholesky``: AMD order, symbolic analysis once per model, dense
+Eigen kernels; it reports a tangent that is not positive definite) and an Armijo line search on
+the total potential. With a non-conservative load (free-rim follower pressure, current-area
+load) the tangent is non-symmetric: it is solved by GMRES preconditioned with the Cholesky factor
+of its symmetric part (Eigen ``SparseLU`` when that part is not positive definite or GMRES
+stalls), with the line search on the residual norm. A flat, stress-free start has a singular
+tangent: the factorised matrix is then ``K + mu E R``, with ``R`` the geometric stiffness of a
+unit isotropic prestress; ``mu`` grows (to 1e-4, then x10) while the factor is not positive
+definite or the step fails, and shrinks x10 after each full step down to exactly 0, so the final
+iterations are pure Newton. When a load level does not converge within ``maxiter`` the solver
+steps the load automatically (halving the increment).
 
 Convergence: ``max |r_free| <= tol * max(max |f_int|, max |f_ext|)`` (relative; ``info["criterion"]
 == "tolerance"``), or, when that lies below what double precision resolves (sliver triangles: a
