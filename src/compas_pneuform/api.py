@@ -22,11 +22,6 @@ from .scene import Scene
 
 __all__ = ["fit", "simulate", "mesh_arrays", "triangulate", "span"]
 
-#: A fit counts as converged only if a fresh equilibrium solve of its q reproduces its state to this
-#: fraction of the span (or of 1 m for small structures).
-MISMATCH_TOL = 1e-6
-
-
 # ---------------------------------------------------------------------------
 # mesh <-> arrays
 # ---------------------------------------------------------------------------
@@ -199,7 +194,11 @@ def fit(scene, *, progress=False):
         Plain JSON: ``converged``, ``iterations``, ``max_deviation`` (m), ``mean_deviation`` (m,
         over free vertices), ``span`` (m, see :func:`span`: largest plan distance between two
         supports), ``max_deviation_ratio`` (= max_deviation / span), ``effects`` (the effect
-        types simulated), ``time_s`` and more.
+        types simulated), ``time_s``, ``stationarity``, ``outer_iterations``, ``check_start`` and
+        ``branch`` (see :class:`compas_pneuform.fitting.Certificate`), ``fixed_edges`` and more.
+        ``converged`` means: stationary (or matched to ``tol``) and reproduced by a fresh solve from
+        the target geometry; ``branch: "other"`` (with a warning) says that inflating the flat
+        network reaches another equilibrium.
     """
     start = time.perf_counter()
     scene = _as_scene(scene)
@@ -215,7 +214,6 @@ def fit(scene, *, progress=False):
         raise SceneError("supports: every vertex of the target is supported, nothing to fit; support fewer vertices "
                          "or refine the mesh")
     triangles, _ = triangulate(vertices, faces)
-    from .equilibrium import solve_equilibrium
     from .fitting import fit_forcedensities
     from .validation import check_pressure_side
 
@@ -245,24 +243,41 @@ def fit(scene, *, progress=False):
     max_dev = float(deviation.max()) if len(deviation) else 0.0
     mean_dev = float(deviation[free].mean()) if len(free) else 0.0
     s = span(vertices[supports])
-    # check: solve the fitted q again from the start geometry (no warm start), with the same effects
-    try:
-        check = solve_equilibrium(vertices=vertices, edges=edges, fixed=fixed, forcedensities=q, faces=faces, **loads)
-    except PneuformError as e:  # path dependent near the pressure ceiling: report, keep the fit's own state
-        check = None
-        check_error = _one_line(e)
+    # the fit certifies its state: a fresh solve of the fitted q from the target geometry must land on it;
+    # whether inflating the unloaded network (continuation in load) reaches it is reported as "branch"
+    cert = result.certificate
+    check = cert.equilibrium
     warnings = []
+    if not result.stationary:
+        warnings.append("the fit stopped before the objective was stationary (stationarity {:.3g} > gtol): "
+                        "not converged".format(result.stationarity))
     if check is None:
-        warnings.append("the fitted force densities have no equilibrium reachable from the start geometry ({}): "
-                        "the fit ended on a path-dependent state; not converged".format(check_error))
-    elif np.abs(check.vertices - X).max() > MISMATCH_TOL * max(s, 1.0):
-        warnings.append("the equilibrium of the fitted force densities solved from the start geometry differs from the "
-                        "fit's state by {:.3g} m: not converged".format(float(np.abs(check.vertices - X).max())))
+        warnings.append("the fitted force densities have no equilibrium reachable from the {} geometry ({}): "
+                        "not converged".format(cert.start, cert.error))
+    elif not cert.reproduced:
+        warnings.append("the equilibrium of the fitted force densities solved from the {} geometry differs from the "
+                        "fit's state by {:.3g} m: not converged".format(cert.start, cert.mismatch))
+    if cert.branch == "other":
+        warnings.append("inflating the unloaded network with the fitted force densities (continuation in load) "
+                        "reaches another equilibrium, {:.3g} m away: the fitted state is a second branch".format(
+                            cert.inflation_mismatch))
+    elif cert.branch == "none":
+        warnings.append("inflating the unloaded network with the fitted force densities (continuation in load) finds "
+                        "no equilibrium: the fitted state is only reached from the target geometry")
     report = {
-        "converged": bool(result.converged) and not warnings,
-        "fit_converged": bool(result.converged),
+        "converged": bool(result.converged),
+        "fit_converged": bool(result.stationary),
         "warnings": warnings,
         "iterations": int(result.iterations),
+        "outer_iterations": int(result.outer_iterations),
+        "stationarity": float(result.stationarity),
+        "criterion": result.criterion,
+        "check_start": cert.start,
+        "branch": cert.branch,
+        "inflation_mismatch": cert.inflation_mismatch,
+        "fixed_edges": int(len(result.fixed_edges)),
+        "fixed_edges_note": "edges between two supports do not change the equilibrium: not optimised, q kept at its "
+                            "start value",
         "max_deviation": max_dev,
         "mean_deviation": mean_dev,
         "span": s,
@@ -275,8 +290,8 @@ def fit(scene, *, progress=False):
         "residual": float(result.equilibrium.residual),
         "equilibrium_iterations": int(check.iterations) if check is not None else None,
         "load_steps": int(check.load_steps) if check is not None else None,
-        "equilibrium_mismatch": float(np.abs(check.vertices - X).max()) if check is not None else None,
-        "equilibrium_error": None if check is not None else check_error,
+        "equilibrium_mismatch": cert.mismatch,
+        "equilibrium_error": cert.error,
         "pressure": loads["pressure"],
         "area_load": loads["area_load"],
         "span_definition": "largest plan (xy) distance between two support vertices",

@@ -16,8 +16,11 @@ from .errors import InputError
 __all__ = ["closest_points", "TriangleSurface", "closest_point_triangles"]
 
 
-def closest_point_triangles(p, a, b, c):
+def closest_point_triangles(p, a, b, c, return_region=False):
     """Closest points on triangles ``(a, b, c)`` to points ``p`` (all (k, 3), row-wise).
+
+    With ``return_region`` also the feature of each triangle that holds the closest point:
+    0 interior, 1/2/3 vertex a/b/c, 4/5/6 edge ab/ac/bc.
 
     Examples
     --------
@@ -25,8 +28,8 @@ def closest_point_triangles(p, a, b, c):
     >>> a, b, c = np.array([[0.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]])
     >>> closest_point_triangles(np.array([[0.2, 0.2, 1.0]]), a, b, c)
     array([[0.2, 0.2, 0. ]])
-    >>> closest_point_triangles(np.array([[2.0, 2.0, 0.0]]), a, b, c)
-    array([[0.5, 0.5, 0. ]])
+    >>> closest_point_triangles(np.array([[2.0, 2.0, 0.0]]), a, b, c, return_region=True)
+    (array([[0.5, 0.5, 0. ]]), array([6]))
     """
     ab, ac, ap = b - a, c - a, p - a
     d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
@@ -44,10 +47,12 @@ def closest_point_triangles(p, a, b, c):
         w = vc / denom
     out = a + v[:, None] * ab + w[:, None] * ac
     done = np.zeros(len(p), bool)
+    region = np.zeros(len(p), dtype=np.int64)
 
-    def put(mask, val):
+    def put(mask, val, code):
         m = mask & ~done
         out[m] = val[m] if val.ndim == 2 else val
+        region[m] = code
         done[m] = True
 
     def safe_div(x, y):
@@ -55,15 +60,16 @@ def closest_point_triangles(p, a, b, c):
             r = np.where(y != 0, x / np.where(y != 0, y, 1), 0.0)
         return np.clip(r, 0.0, 1.0)[:, None]
 
-    put((d1 <= 0) & (d2 <= 0), a)  # vertex a
-    put((d3 >= 0) & (d4 <= d3), b)  # vertex b
-    put((d6 >= 0) & (d5 <= d6), c)  # vertex c
-    put((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + safe_div(d1, d1 - d3) * ab)  # edge ab
-    put((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + safe_div(d2, d2 - d6) * ac)  # edge ac
-    put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + safe_div(d4 - d3, (d4 - d3) + (d5 - d6)) * (c - b))
+    put((d1 <= 0) & (d2 <= 0), a, 1)  # vertex a
+    put((d3 >= 0) & (d4 <= d3), b, 2)  # vertex b
+    put((d6 >= 0) & (d5 <= d6), c, 3)  # vertex c
+    put((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + safe_div(d1, d1 - d3) * ab, 4)  # edge ab
+    put((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + safe_div(d2, d2 - d6) * ac, 5)  # edge ac
+    put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + safe_div(d4 - d3, (d4 - d3) + (d5 - d6)) * (c - b), 6)
     bad = ~done & ~np.isfinite(out).all(axis=1)  # degenerate triangle: fall back to vertex a
     out[bad] = a[bad]
-    return out
+    region[bad] = 1
+    return (out, region) if return_region else out
 
 
 class TriangleSurface:
@@ -90,6 +96,7 @@ class TriangleSurface:
             raise InputError("the target surface has no triangles")
         if t.min() < 0 or t.max() >= len(v):
             raise InputError(f"a target triangle refers to a vertex outside 0..{len(v) - 1}")
+        self.vertices, self.triangles = v, t
         self.a, self.b, self.c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
         centroids = (self.a + self.b + self.c) / 3.0
         nrm = np.cross(self.b - self.a, self.c - self.a)
@@ -116,13 +123,18 @@ class TriangleSurface:
         self.tree = cKDTree(np.concatenate(samples))
         self.nt = len(t)
 
-    def closest(self, points, k=8):
-        """Closest points (m, 3), distances (m,) and triangle indices (m,) for points (m, 3)."""
+    def closest(self, points, k=8, return_region=False):
+        """Closest points (m, 3), distances (m,) and triangle indices (m,) for points (m, 3).
+
+        With ``return_region`` also the region of the closest point in its triangle (m,), coded as
+        in :func:`closest_point_triangles` (0 interior, 1-3 vertices, 4-6 edges).
+        """
         p = np.asarray(points, dtype=float).reshape(-1, 3)
         m = len(p)
         best = np.empty((m, 3))
         dist = np.full(m, np.inf)
         face = np.zeros(m, dtype=np.int64)
+        region = np.zeros(m, dtype=np.int64)
         todo = np.arange(m)
         ns = len(self.owner)
         k = min(k, ns)
@@ -131,7 +143,7 @@ class TriangleSurface:
             dk, ik = dk.reshape(len(todo), -1), self.owner[ik.reshape(len(todo), -1)]
             pp = np.repeat(p[todo], ik.shape[1], axis=0)
             fi = ik.ravel()
-            cp = closest_point_triangles(pp, self.a[fi], self.b[fi], self.c[fi])
+            cp, reg = closest_point_triangles(pp, self.a[fi], self.b[fi], self.c[fi], return_region=True)
             d = np.linalg.norm(cp - pp, axis=1).reshape(len(todo), -1)
             j = np.argmin(d, axis=1)
             rows = np.arange(len(todo))
@@ -141,13 +153,14 @@ class TriangleSurface:
             dist[sel] = dbest[better]
             best[sel] = cp.reshape(len(todo), -1, 3)[rows, j][better]
             face[sel] = ik[rows, j][better]
+            region[sel] = reg.reshape(len(todo), -1)[rows, j][better]
             if k >= ns:
                 break
             # exact stop rule: no unseen sample is within dist + radius
             ok = dk[:, -1] > dist[todo] + self.radius
             todo = todo[~ok]
             k = min(4 * k, ns)
-        return best, dist, face
+        return (best, dist, face, region) if return_region else (best, dist, face)
 
 
 def closest_points(points, vertices, triangles):
