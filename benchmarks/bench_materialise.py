@@ -10,6 +10,11 @@ optimiser) moves a reduced set (a smooth multiplicative thickness field of six p
 r and p) because per-face variables are out of its reach. Printed: max deviation reached (m and %
 of the span), objective, FEM evaluations and wall time; and how long the adjoint optimiser took to
 get below the genetic algorithm's final objective.
+
+The concrete is a dead load (fixed nodal forces from the target area, symmetric tangent, LDL^T)
+as in the pipeline; one more row repeats the first with the concrete per *current* area
+(non-symmetric tangent, LU) to show the cost of each per objective evaluation (FEM equilibrium
+and adjoint; column "ms / evaluation").
 """
 
 import argparse
@@ -25,6 +30,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 def main(argv=None):
     from compas_pneuform import api
     from compas_pneuform.fem import materialise as mt
+    from compas_pneuform.pipeline import DEFAULTS
     from compas_pneuform.scene import Scene
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -45,11 +51,12 @@ def main(argv=None):
     forces = np.array([fitted.edge_attribute((keys[u], keys[v]), "force") for u, v in edges])
     fixed = np.array([i for i, k in enumerate(keys) if fitted.vertex_attribute(k, "is_support")])
     init = mt.initial_materialisation(forces, target_vertices=V, faces=faces, edges=edges, fixed=fixed,
-                                      E=material["E"], thickness=material["thickness"])
+                                      E=material["E"], thickness=material["thickness"],
+                                      strain_bounds=DEFAULTS["strain_bounds"])
 
-    def problem():
+    def problem(concrete="dead"):
         return mt.MaterialiseProblem(target_vertices=V, faces=faces, fixed=fixed, E=material["E"], nu=material["nu"],
-                                     thickness=material["thickness"], area_load=scene.area_load)
+                                     thickness=material["thickness"], area_load=scene.area_load, concrete=concrete)
 
     rows = []
     trace = []  # (time, objective) of the adjoint run
@@ -62,6 +69,9 @@ def main(argv=None):
     adj = mt.optimise(problem(), thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
                       method="adjoint", maxiter=args.maxiter, callback=cb)
     rows.append(("adjoint L-BFGS-B", adj))
+    cur = mt.optimise(problem("current"), thickness0=init.relative_thickness, strain0=init.strain,
+                      pressure0=scene.pressure, method="adjoint", maxiter=args.maxiter)
+    rows.append(("adjoint L-BFGS-B, concrete per current area", cur))
     free = mt.optimise(problem(), thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
                        method="adjoint", maxiter=args.maxiter, free_rest=True)
     rows.append(("adjoint L-BFGS-B, free rest shape", free))
@@ -71,13 +81,15 @@ def main(argv=None):
 
     span = rep["span"]
     print()
-    print("| optimiser | variables | max deviation (m) | % of span | objective | FEM solves | time (s) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| optimiser | variables | max deviation (m) | % of span | objective | FEM solves | time (s) | ms / evaluation |")
+    print("|---|---|---|---|---|---|---|---|")
     nvar = {"adjoint L-BFGS-B": len(faces) + 2, "genetic (differential evolution)": 6 + 2,
+            "adjoint L-BFGS-B, concrete per current area": len(faces) + 2,
             "adjoint L-BFGS-B, free rest shape": len(faces) + 2 + 3 * (len(V) + sum(len(f) > 3 for f in faces))}
     for name, r in rows:
-        print("| {} | {} | {:.4g} | {:.3f} | {:.4g} | {} | {:.1f} |".format(
-            name, nvar[name], r.max_deviation, 100 * r.max_deviation / span, r.objective, r.nfev, r.time_s))
+        print("| {} | {} | {:.4g} | {:.3f} | {:.4g} | {} | {:.1f} | {:.1f} |".format(
+            name, nvar[name], r.max_deviation, 100 * r.max_deviation / span, r.objective, r.nfev, r.time_s,
+            1e3 * r.time_s / max(r.nfev, 1)))
     reach = next((tt for tt, f in trace if f <= ga.objective), None)  # trace of the first (paper) adjoint run
     if reach is not None:
         print("\nadjoint reached the GA's final objective after {:.1f} s ({:.0f}x faster)".format(reach, ga.time_s / max(reach, 1e-9)))

@@ -68,3 +68,24 @@ def test_bad_input(args):
 def test_bad_weights():
     with pytest.raises(InputError, match="weights"):
         group_thickness([1.0, 2.0], 2, weights=[-1.0, 1.0])
+
+
+def test_split_collapsed_spends_the_wasted_group_on_the_widest_one():
+    from compas_pneuform.fem.grouping import split_collapsed
+
+    rng = np.random.default_rng(1)
+    values = np.r_[rng.uniform(0.1, 0.3, 5), rng.uniform(0.5, 0.9, 6), np.full(4, 1.2)]
+    weights = rng.uniform(0.5, 2.0, values.size)
+    labels = np.r_[np.zeros(5, int), np.ones(6, int), np.full(4, 2)]
+    lab, g = split_collapsed(labels, [0.2, 1.2, 1.2 - 5e-4], values, weights=weights)
+    # groups 1 and 2 are merged into 1; group 0 (the only other one) is split by the exact 2-partition
+    assert np.all(lab[5:] == 1)
+    two = group_thickness(values[:5], 2, weights=weights[:5])
+    assert sorted(lab[:5].tolist()) == sorted(np.where(two.labels == 1, 2, 0).tolist())
+    assert np.all((lab[:5] == 2) == (two.labels == 1))
+    mean = np.sum(weights[:5] * values[:5]) / np.sum(weights[:5])
+    assert g[0] == pytest.approx(0.2 + two.centres[0] - mean) and g[2] == pytest.approx(0.2 + two.centres[1] - mean)
+    assert g[1] == 1.2
+    # nothing collapsed, or nothing left to split
+    assert split_collapsed(labels, [0.2, 0.7, 1.2], values, weights=weights) is None
+    assert split_collapsed([0, 1], [1.2, 1.2], [1.0, 1.2]) is None

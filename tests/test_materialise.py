@@ -133,20 +133,23 @@ def central(f, x, h):
     return (f(x + h) - f(x - h)) / (2 * h)
 
 
-@pytest.mark.parametrize("objective", ["surface", "vertex"])
-@pytest.mark.parametrize("free_rest", [False, True])
-def test_adjoint_gradient_matches_central_differences(objective, free_rest):
-    pb = problem(objective)
+@pytest.mark.parametrize("objective, free_rest, norm, concrete", [
+    ("surface", False, 2.0, "dead"), ("vertex", False, 2.0, "dead"), ("surface", True, 2.0, "dead"),
+    ("vertex", True, 2.0, "dead"), ("surface", False, 2.0, "current"), ("surface", True, 2.0, "current"),
+    ("surface", False, 8.0, "dead"), ("vertex", True, 12.0, "dead"), ("surface", False, 16.0, "current"),
+])
+def test_adjoint_gradient_matches_central_differences(objective, free_rest, norm, concrete):
+    pb = problem(objective, concrete=concrete)
     rng = np.random.default_rng(3)
     tau = rng.uniform(0.3, 1.1, len(pb.faces))
     c, p = 0.03, 800.0
     off = rng.normal(0.0, 0.01, pb.target.shape) if free_rest else None
-    ev = pb.evaluate(tau, c, p, offset=off)
+    ev = pb.evaluate(tau, c, p, offset=off, norm=norm)
     base = ev.vertices.copy()
 
     def f(t=tau, cc=c, pp=p, o=off):
         pb._x, pb._params = base.copy(), None  # every difference starts from the same equilibrium
-        return pb.evaluate(t, cc, pp, offset=o, gradient=False).objective
+        return pb.evaluate(t, cc, pp, offset=o, gradient=False, norm=norm).objective
 
     def unit(n, j):
         e = np.zeros(n)
@@ -240,3 +243,79 @@ def test_optimise_reduces_the_deviation_and_the_ga_runs():
     assert ga.method == "ga" and ga.nfev > 10 and ga.max_deviation <= d0 + 1e-12
     with pytest.raises(InputError, match="method"):
         mt.optimise(pb, thickness0=init.relative_thickness, strain0=init.strain, pressure0=800.0, method="pso")
+
+
+def _area(X, T):
+    return float(0.5 * np.linalg.norm(np.cross(X[T[:, 1]] - X[T[:, 0]], X[T[:, 2]] - X[T[:, 0]]), axis=1).sum())
+
+
+@pytest.mark.parametrize("concrete", ["dead", "current"])
+def test_concrete_load_balances_the_reactions(concrete):
+    """Global vertical equilibrium: the rim is planar (z = 0, plan 4 m x 4 m), so the pressure's
+    resultant is p * 16 m^2 whatever the inflated shape; the concrete weighs q * (target area) when
+    dead, q * (current area) otherwise. The support reactions must balance both."""
+    pb = problem("surface", concrete=concrete)
+    q, p = 313.92, 800.0
+    res = pb.equilibrium(np.full(len(pb.faces), 0.8), 0.03, p)
+    T = pb.tri.triangles
+    weighed = _area(pb.target, T) if concrete == "dead" else _area(res.vertices, T)
+    assert abs(_area(res.vertices, T) - _area(pb.target, T)) > 1e-3  # the two modes differ here
+    R = res.reactions.sum(axis=0)
+    assert R[2] == pytest.approx(-(p * 16.0 - q * weighed), rel=1e-9)
+    assert np.abs(R[:2]).max() < 1e-9 * p * 16.0
+
+
+def test_dead_concrete_keeps_the_tangent_symmetric():
+    tau = np.full(16, 0.8)
+    for concrete, symmetric in (("dead", True), ("current", False)):
+        pb = problem("surface", concrete=concrete)
+        res = pb.equilibrium(tau, 0.03, 800.0)
+        K = pb.model.hessian(res.vertices, **pb.loads(tau, 800.0))
+        free = np.repeat(~np.isin(np.arange(len(pb.target)), pb.fixed), 3)
+        K = K[free][:, free]
+        asym = abs(K - K.T).max() / abs(K).max()
+        assert (asym < 1e-12) == symmetric, (concrete, asym)
+
+
+def test_power_mean_objective_tends_to_the_maximum_deviation():
+    """The data term n M_P(d/h)^2 lies between eq 18's sum of squares and n max(d/h)^2 and tends to
+    the latter as P grows (computed independently from the distances)."""
+    pb = problem("surface", smoothing=0.0)
+    ev = pb.evaluate(np.full(16, 0.8), 0.03, 800.0, gradient=False)
+    u = ev.deviation[pb.measured] / pb.h
+    n = len(u)
+    values = [pb.evaluate(np.full(16, 0.8), 0.03, 800.0, gradient=False, norm=P).objective for P in (2, 8, 16, 64)]
+    assert values[0] == pytest.approx(float(u @ u), rel=1e-12)
+    assert all(a < b for a, b in zip(values, values[1:]))
+    assert values[-1] < n * u.max() ** 2 and values[-1] > 0.9 * n * u.max() ** 2
+
+
+def test_initial_strain_is_clipped_into_its_bounds():
+    """n = 100 N/m everywhere: unclipped c = n / (E t0 tau_max) = 0.1; with bounds (0.002, 0.05)
+    c = 0.05 and t = n / (E c) = 2 t0 -> clipped to the upper bound 1."""
+    V = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]]
+    F = [[0, 1, 4, 3], [1, 2, 5, 4]]
+    E = [[0, 1], [1, 2], [3, 4], [4, 5], [0, 3], [1, 4], [2, 5]]
+    kw = dict(target_vertices=V, faces=F, edges=E, fixed=[0, 2, 3, 5], E=1e5, thickness=1e-2, bounds=(0.1, 1.0),
+              percentile=100)
+    forces = [50.0] * 5 + [100.0, 50.0]
+    assert mt.initial_materialisation(forces, **kw).strain == pytest.approx(0.1)
+    m = mt.initial_materialisation(forces, strain_bounds=(0.002, 0.05), **kw)
+    assert m.strain == pytest.approx(0.05) and m.r == pytest.approx(1 / 1.05)
+    assert m.relative_thickness.tolist() == [1.0, 1.0]
+
+
+def test_rest_limit_is_the_bound_of_the_rest_offsets():
+    """The free rest offsets are boxed by rest_bound * strain0 * h, or by the given rest_limit (m):
+    a later stage with a smaller start strain must not clip the offsets it starts from."""
+    pb = problem("surface")
+    rng = np.random.default_rng(5)
+    off = rng.uniform(-1.0, 1.0, pb.target.shape) * 0.02 * pb.h
+    off[pb.fixed] = 0.0
+    kw = dict(thickness0=np.full(16, 0.8), strain0=0.005, pressure0=800.0, free_rest=True, offset0=off, maxiter=2)
+    default = 3.0 * 0.005 * pb.h  # below the largest start offset
+    assert np.abs(off).max() > default
+    clipped = mt.optimise(pb, **kw)
+    assert np.abs(clipped.rest_offset).max() <= default * (1 + 1e-12)
+    kept = mt.optimise(pb, rest_limit=0.05 * pb.h, **kw)
+    assert default < np.abs(kept.rest_offset).max() <= 0.05 * pb.h * (1 + 1e-12)

@@ -21,16 +21,16 @@ def pillow_scene(n=5, L=4.0, h=0.8, **kw):
     F = [[idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)] for j in range(n) for i in range(n)]
     mesh = Mesh.from_vertices_and_faces(V, F)
     effects = [{"type": "pressure", "pressure": 800.0}, {"type": "concrete", "thickness": 0.02, "density": 1600.0}]
-    settings = {"materialise": {"maxiter": 60, "grouped_maxiter": 30}}
+    settings = {"materialise": {"maxiter": 60, "grouped_maxiter": 100}}
     settings["materialise"].update(kw)
     return Scene(target=mesh, supports="boundary", effects=effects,
                  material={"E": 5e7, "nu": 0.38, "thickness": 2e-3}, materials=2, settings=settings)
 
 
-@pytest.fixture(scope="module")
-def result(tmp_path_factory):
+@pytest.fixture(scope="module", params=["dead", "current"])
+def result(tmp_path_factory, request):
     out = tmp_path_factory.mktemp("run")
-    report = run(pillow_scene(), str(out))
+    report = run(pillow_scene(concrete=request.param), str(out))
     return out, report
 
 
@@ -57,7 +57,9 @@ def test_report_contract(result):
 def test_grouped_membrane_inflates_to_the_reported_shape(result):
     """Independent check: rebuild the FEM from the written rest membrane alone (rest positions,
     per-face thickness, supports and their anchors, the scene's loads and material) with the one-shot
-    simulate_membrane, and compare with the written inflated shape and the reported deviation."""
+    simulate_membrane, and compare with the written inflated shape and the reported deviation.
+    The dead concrete load is rebuilt from the target alone: q times a third of the target area of
+    each centroid-fan triangle at each of its corners."""
     from compas_pneuform.fem.membrane import simulate_membrane
     from compas_pneuform.geometry import closest_points
 
@@ -74,13 +76,7 @@ def test_grouped_membrane_inflates_to_the_reported_shape(result):
     fixed = np.array([i for i, k in enumerate(keys) if rest.vertex_attribute(k, "is_support")])
     anchors = np.array([rest.vertex_attribute(keys[i], "anchor") for i in fixed])
     scene = pillow_scene()
-    res = simulate_membrane(rest_vertices=R, triangles=T, fixed=fixed, E=5e7, nu=0.38, thickness=thickness,
-                            pressure=report["grouped"]["pressure"], area_load=scene.area_load,
-                            fixed_positions=anchors, x0=np.array([inflated.vertex_coordinates(k) for k in keys]))
-    assert res.converged
-    Y = np.array([inflated.vertex_coordinates(k) for k in keys])
-    assert np.abs(res.vertices - Y).max() < 1e-6
-    # deviation: distance of the target's vertices to the target (the pillow, centroid-fan triangulated)
+    # the target (the pillow), centroid-fan triangulated: FEM vertices = target vertices, then centroids
     target = scene.target
     tk = list(target.vertices())
     TV = np.array([target.vertex_coordinates(k) for k in tk])
@@ -91,10 +87,46 @@ def test_grouped_membrane_inflates_to_the_reported_shape(result):
         cents.append(TV[fv].mean(axis=0))
         tris += [[a, b, c] for a, b in zip(fv, fv[1:] + fv[:1])]
     surf = np.vstack([TV, cents])
+    loads = {"area_load": scene.area_load}
+    if rest.attributes["concrete"] == "dead":
+        tris_a = np.array(tris)
+        a = 0.5 * np.linalg.norm(np.cross(surf[tris_a[:, 1]] - surf[tris_a[:, 0]], surf[tris_a[:, 2]] - surf[tris_a[:, 0]]), axis=1)
+        P = np.zeros_like(surf)
+        np.add.at(P[:, 2], tris_a.ravel(), -scene.area_load * np.repeat(a / 3, 3))
+        P = P[np.array(keys)]  # the rest mesh's vertex key is the FEM vertex index
+        written = np.array([rest.vertex_attribute(k, "concrete_load") for k in keys])
+        assert np.abs(written - P).max() < 1e-9 * np.abs(P).max()
+        loads = {"point_loads": P}
+    res = simulate_membrane(rest_vertices=R, triangles=T, fixed=fixed, E=5e7, nu=0.38, thickness=thickness,
+                            pressure=report["grouped"]["pressure"], fixed_positions=anchors,
+                            x0=np.array([inflated.vertex_coordinates(k) for k in keys]), **loads)
+    assert res.converged
+    Y = np.array([inflated.vertex_coordinates(k) for k in keys])
+    assert np.abs(res.vertices - Y).max() < 1e-6
+    # deviation: distance of the target's vertices to the target surface
     on_target = [i for i, k in enumerate(keys) if rest.vertex_attribute(k, "target_key") is not None]
     d = closest_points(res.vertices[on_target], surf, np.array(tris))[1]
     assert d.max() == pytest.approx(report["grouped"]["max_deviation"], rel=1e-6)
     assert report["grouped"]["max_deviation"] < report["initial"]["max_deviation"]
+
+
+def test_simulate_command_reproduces_the_grouped_membrane(result, tmp_path):
+    """`pneuform simulate` of the written rest membrane (a scene naming it, the grouped pressure, the
+    pipeline's effects and material, per-face thickness) lands on the written inflated shape, for the
+    concrete as a dead load (carried by the rest mesh) and per current area alike."""
+    from compas_pneuform import api
+
+    out, report = result
+    rest = Mesh.from_json(str(out / "grouped_rest.json"))
+    inflated = Mesh.from_json(str(out / "grouped_inflated.json"))
+    base = pillow_scene()
+    effects = [{"type": "pressure", "pressure": report["grouped"]["pressure"]}] + base.effects[1:]
+    scene = Scene(membrane=rest, supports="mesh", effects=effects, material=base.material,
+                  thickness=[rest.face_attribute(f, "thickness") for f in rest.faces()])
+    mesh, rep = api.simulate(scene)
+    assert rep["converged"]
+    for k in rest.vertices():
+        assert np.allclose(mesh.vertex_coordinates(k), inflated.vertex_coordinates(k), atol=1e-6), k
 
 
 def test_vtu_and_figures(result):

@@ -99,6 +99,10 @@ def span(points):
     return float(d.max())
 
 
+#: Default ``settings.fit.deviation_tol`` of a scene: a fit stops, converged, once every vertex is
+#: within this fraction of the span of the target (1e-4: 1.4 mm on a 14 m vault).
+FIT_DEVIATION_TOL = 1e-4
+
 #: Below this triangle quality (2 area / longest edge^2) a failed FEM solve names the worst sliver.
 SLIVER_HINT = 1e-2
 
@@ -180,7 +184,8 @@ def fit(scene, *, progress=False):
     scene : :class:`~compas_pneuform.scene.Scene` or str
         The scene (or its file): target, supports, effects (pressure Pa, concrete m and kg/m^3,
         point loads N, self_weight kg/m^3) and ``settings["fit"]`` passed on to
-        :func:`compas_pneuform.fitting.fit_forcedensities`.
+        :func:`compas_pneuform.fitting.fit_forcedensities`, except ``deviation_tol``, which a scene
+        gives as a fraction of the span (default :data:`FIT_DEVIATION_TOL`; 0: fit to stationarity).
     progress : bool, optional
         Show a progress bar.
 
@@ -196,7 +201,8 @@ def fit(scene, *, progress=False):
         supports), ``max_deviation_ratio`` (= max_deviation / span), ``effects`` (the effect
         types simulated), ``time_s``, ``stationarity``, ``outer_iterations``, ``check_start`` and
         ``branch`` (see :class:`compas_pneuform.fitting.Certificate`), ``fixed_edges`` and more.
-        ``converged`` means: stationary (or matched to ``tol``) and reproduced by a fresh solve from
+        ``converged`` means: stationary, matched to ``tol`` or within ``deviation_tol`` (m, in the
+        report) of the target everywhere (``criterion`` says which), and reproduced by a fresh solve from
         the target geometry; ``branch: "other"`` (with a warning) says that inflating the flat
         network reaches another equilibrium.
     """
@@ -222,6 +228,9 @@ def fit(scene, *, progress=False):
     reserved = ("vertices", "edges", "fixed", "faces", "target_vertices", "target_triangles", "pressure", "area_load",
                 "point_loads", "progress")
     settings = _settings(scene, "fit", [fit_forcedensities], reserved)
+    s = span(vertices[supports])
+    # a scene's deviation_tol is a fraction of the span (like settings.materialise.deviation_tol)
+    settings["deviation_tol"] = float(settings.get("deviation_tol", FIT_DEVIATION_TOL)) * s
     loads = dict(pressure=scene.pressure, area_load=_area_load(scene), point_loads=scene.point_loads(target))
     result = fit_forcedensities(vertices=vertices, edges=edges, fixed=fixed, faces=faces, target_vertices=vertices,
                                 target_triangles=triangles, progress=progress, **loads, **settings)
@@ -242,7 +251,6 @@ def fit(scene, *, progress=False):
     free = np.setdiff1d(np.arange(len(keys)), fixed)
     max_dev = float(deviation.max()) if len(deviation) else 0.0
     mean_dev = float(deviation[free].mean()) if len(free) else 0.0
-    s = span(vertices[supports])
     # the fit certifies its state: a fresh solve of the fitted q from the target geometry must land on it;
     # whether inflating the unloaded network (continuation in load) reaches it is reported as "branch"
     cert = result.certificate
@@ -272,6 +280,7 @@ def fit(scene, *, progress=False):
         "outer_iterations": int(result.outer_iterations),
         "stationarity": float(result.stationarity),
         "criterion": result.criterion,
+        "deviation_tol": settings["deviation_tol"],
         "check_start": cert.start,
         "branch": cert.branch,
         "inflation_mismatch": cert.inflation_mismatch,
@@ -363,6 +372,14 @@ def simulate(scene):
     anchors = [membrane.vertex_attribute(keys[i], "anchor") for i in fixed]
     fixed_positions = np.array([a if a is not None else vertices[i] for a, i in zip(anchors, fixed)], dtype=float)
     settings = _settings(scene, "simulate", [simulate_membrane, MembraneModel.solve], reserved)
+    area_load, point_loads = scene.area_load, scene.point_loads(membrane)
+    if area_load and membrane.attributes.get("concrete") == "dead" and membrane.attributes.get("area_load"):
+        # a rest membrane written by the pipeline carries its concrete as a fixed mass per vertex (dead
+        # load, N, for the pipeline's area load): scaled to this scene's concrete, not per current area
+        dead = np.array([membrane.vertex_attribute(k, "concrete_load") or [0.0, 0.0, 0.0] for k in keys], dtype=float)
+        dead *= area_load / float(membrane.attributes["area_load"])
+        point_loads = dead if point_loads is None else np.asarray(point_loads, dtype=float) + dead
+        area_load = 0.0
     from .validation import check_pressure_side
     from .validation import face_quality
 
@@ -376,9 +393,9 @@ def simulate(scene):
             nu=float(material["nu"]),
             thickness=face_thickness[owner],
             pressure=scene.pressure,
-            area_load=scene.area_load,
+            area_load=area_load,
             membrane_density=scene.membrane_density,
-            point_loads=scene.point_loads(membrane),
+            point_loads=point_loads,
             fixed_positions=fixed_positions.reshape(-1, 3),
             **settings,
         )

@@ -81,7 +81,8 @@ class FitResult(NamedTuple):
     variables, projected on the bounds); outer_iterations (feature refreshes of ``lm`` on the
     surface, 0 otherwise); fixed_edges (indices of the edges between two supports, not optimised);
     certificate (:class:`Certificate`); criterion (``"matched"``: RMS distance below ``tol`` times
-    the target's diagonal, ``"stationary"``: stationarity below ``gtol``, or None).
+    the target's diagonal, ``"deviation"``: every vertex within ``deviation_tol`` of the target,
+    ``"stationary"``: stationarity below ``gtol``, or None).
     """
 
     forcedensities: np.ndarray
@@ -231,8 +232,8 @@ def _initial_q(problem, m, scale, bounds):
 
 def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, target_triangles=None,
                        pressure=0.0, area_load=0.0, point_loads=None, q0=None, qbounds=(1e-6, None),
-                       objective="surface", method="lm", maxiter=200, tol=1e-9, gtol=1e-6, progress=False,
-                       callback=None, step=None):
+                       objective="surface", method="lm", maxiter=200, tol=1e-9, gtol=1e-6, deviation_tol=0.0,
+                       progress=False, callback=None, step=None):
     """Fit force densities so that the loaded equilibrium matches a target surface.
 
     Parameters
@@ -270,6 +271,12 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
     gtol : float
         Stationarity: converged if ``max |q df/dq|`` over the free variables (projected on the
         bounds) is at most ``gtol * f``.
+    deviation_tol : float
+        m. Stop, and count as converged (``criterion="deviation"``), once the sum of the squared
+        distances is at most ``deviation_tol**2``, so that no vertex is farther than
+        ``deviation_tol`` from the target. 0 (default): fit to a match or to stationarity. On a
+        faceted target whose creases the network can only approach with ever larger q (the
+        infimum of the distance is not attained), this is the criterion that ends a fit.
     progress : bool
         Show a tqdm progress bar.
     callback : callable, optional
@@ -318,6 +325,8 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
         raise InputError("qbounds[1] must be larger than qbounds[0]")
     if not gtol > 0:
         raise InputError("gtol must be > 0")
+    if not deviation_tol >= 0:
+        raise InputError("deviation_tol must be >= 0 (m)")
     loads = dict(pressure=float(pressure), area_load=float(area_load), point_loads=point_loads)
     problem = _Problem(data, surface, tv, objective, loads)
     sbounds = (np.log(lo), np.inf if hi is None else np.log(hi))
@@ -348,7 +357,8 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
 
         bar = tqdm(total=maxiter, desc="fit q", unit="it")
     # f small enough: RMS distance below tol * span (the model is then exact to rounding)
-    fsmall = (3 if objective == "vertex" else 1) * len(data.free) * (tol * span) ** 2
+    fmatch = (3 if objective == "vertex" else 1) * len(data.free) * (tol * span) ** 2
+    fsmall = max(fmatch, float(deviation_tol) ** 2)  # below it the optimisers stop
 
     def after_iteration(s, f):
         history.append(f)
@@ -416,7 +426,8 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
 
     f, g, res = problem.value_and_grad(q)
     stationarity = _stationarity(f, g * q, np.log(q), sbounds, active)
-    criterion = "matched" if f <= fsmall else "stationary" if stationarity <= gtol else None
+    criterion = ("matched" if f <= fmatch else "deviation" if f <= fsmall else "stationary" if stationarity <= gtol
+                 else None)
     converged = criterion is not None
     check = _certify(problem, q, res, tv if len(tv) == n else None, span)
     x = res.vertices

@@ -154,6 +154,12 @@ def _find_meshes(obj, label, depth=0):
     return found
 
 
+#: Vertex attributes kept from a mesh file ([x, y, z] each), as the pipeline writes its rest meshes:
+#: ``anchor`` (where a support is held, m), ``concrete_load`` (the dead concrete weight, N; with
+#: the mesh attributes ``concrete`` = "dead" and ``area_load``, N/m^2, it was computed for).
+VECTOR_ATTRIBUTES = {"anchor": "m", "concrete_load": "N"}
+
+
 def _mapping(value, what, source):
     """``value`` if it is a JSON object, {} if missing/null; else an InputError naming ``what``."""
     if value is None:
@@ -195,13 +201,16 @@ def _build(data, source):
                 raise InputError("{}: vertex {} has coordinate {}={!r} (must be a finite number)".format(source, k, name, value))
             xyz.append(float(value))
         support = any(bool(attr.get(flag, vdefault.get(flag, False))) for flag in SUPPORT_FLAGS)
-        anchor = attr.get("anchor")
-        if anchor is not None:
-            if not (isinstance(anchor, list) and len(anchor) == 3 and all(
-                    isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in anchor)):
-                raise InputError("{}: vertex {} has anchor={!r} (must be [x, y, z] in m)".format(source, k, anchor))
-            anchor = [float(c) for c in anchor]
-        vertices[k] = (xyz, support, anchor)
+        vectors = {}
+        for name, unit in VECTOR_ATTRIBUTES.items():
+            value = attr.get(name)
+            if value is None:
+                continue
+            if not (isinstance(value, list) and len(value) == 3 and all(
+                    isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in value)):
+                raise InputError("{}: vertex {} has {}={!r} (must be [x, y, z] in {})".format(source, k, name, value, unit))
+            vectors[name] = [float(c) for c in value]
+        vertices[k] = (xyz, support, vectors)
 
     faces = {}
     for fkey, fverts in data["face"].items():
@@ -214,7 +223,13 @@ def _build(data, source):
             faces[_key(fkey)] = [_key(v) for v in fverts]
         except ValueError:
             raise InputError("{}: face {!r} must be a list of integer vertex keys, got {!r}".format(source, fkey, fverts)) from None
-    return _assemble(vertices, faces, source)
+    attributes = _mapping(data.get("attributes"), "attributes", source)
+    concrete = {key: attributes[key] for key in ("concrete", "area_load") if key in attributes}
+    if concrete and not (concrete.get("concrete") in ("dead", "current") and isinstance(
+            concrete.get("area_load"), (int, float)) and math.isfinite(concrete["area_load"])):
+        raise InputError("{}: attributes concrete={!r}, area_load={!r} (must be 'dead' or 'current' and N/m^2)".format(
+            source, concrete.get("concrete"), concrete.get("area_load")))
+    return _assemble(vertices, faces, source, concrete)
 
 
 def _read_meshio(path):
@@ -239,7 +254,7 @@ def _read_meshio(path):
         bad = [c for c in xyz if not math.isfinite(c)]
         if bad:
             raise InputError("{}: vertex {} has a non-finite coordinate {}".format(path, i, bad[0]))
-        vertices[i] = (xyz[:3], bool(flags[i]) if flags is not None else False, None)
+        vertices[i] = (xyz[:3], bool(flags[i]) if flags is not None else False, {})
     faces = {}
     for block in m.cells:
         if block.type in ("triangle", "quad", "polygon") or block.type.startswith("polygon"):
@@ -248,7 +263,7 @@ def _read_meshio(path):
     return _assemble(vertices, faces, path)
 
 
-def _assemble(vertices, faces, source):
+def _assemble(vertices, faces, source, attributes=None):
     """Check the mesh (:func:`compas_pneuform.validation.check_mesh`) and build the Mesh."""
     from .validation import check_mesh
 
@@ -263,10 +278,9 @@ def _assemble(vertices, faces, source):
     check_mesh([vertices[k][0] for k in vkeys], [[index[v] for v in fverts] for fverts in faces.values()],
                vertex_keys=vkeys, face_keys=list(faces), source=source)
     mesh = Mesh()
-    for key, (xyz, support, anchor) in vertices.items():
-        mesh.add_vertex(key=key, x=xyz[0], y=xyz[1], z=xyz[2], is_support=support)
-        if anchor is not None:  # where a support of a rest membrane is held (m), see pipeline
-            mesh.vertex_attribute(key, "anchor", anchor)
+    mesh.attributes.update(attributes or {})
+    for key, (xyz, support, vectors) in vertices.items():
+        mesh.add_vertex(key=key, x=xyz[0], y=xyz[1], z=xyz[2], is_support=support, **vectors)
     for fkey, fverts in faces.items():
         mesh.add_face(fverts, fkey=fkey)
     return mesh

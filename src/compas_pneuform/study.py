@@ -36,7 +36,6 @@ Subdivision keeps the supports: original vertices keep their flags; a new vertex
 
 import json
 import os
-import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
@@ -161,17 +160,16 @@ def run_one(task):
         ``scene`` (the scene as COMPAS JSON text, meshes inline), ``reference`` (None or
         ``{"sphere": [cx, cy, cz, R]}``), and the settings of :data:`BASELINE` (``level``, ``tol``,
         ``fit_method``, ``materialise_method``, ``materials``, iteration limits), plus ``run`` and
-        ``sweep`` (labels, passed through).
+        ``sweep`` (labels, passed through). The stages are :func:`compas_pneuform.pipeline.stages`
+        with the scene's ``settings["materialise"]``; ``materialise_maxiter`` limits both per-face
+        stages (sum of squares and power mean).
 
     Returns
     -------
     dict
         One row of the study (keys :data:`COLUMNS`): times in s, deviations relative to the span.
     """
-    from . import api
-    from .fem import materialise as mt
-    from .fem.grouping import group_thickness
-    from .pipeline import DEFAULTS
+    from .pipeline import stages
     from .scene import Scene
 
     sphere = (task.get("reference") or {}).get("sphere")
@@ -181,47 +179,25 @@ def run_one(task):
     k = int(task["materials"] or scene0.materials)
     tol = float(task["tol"])
     settings = {s: dict(v) for s, v in scene0.settings.items()}
+    # the study's tolerance drives the fit (a deviation stop would cap every level at the same accuracy)
     settings["fit"] = dict(settings.get("fit", {}), method=task["fit_method"], tol=tol, maxiter=int(task["fit_maxiter"]))
-    msettings = dict(DEFAULTS)
-    msettings.update(settings.get("materialise", {}))
+    settings["fit"].setdefault("deviation_tol", 0.0)
     scene = Scene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material, materials=k,
                   settings=settings)
-    material = dict(mt.STANDARD_MEMBRANE)
-    material.update(scene.material or {})
-    bounds = tuple(map(float, msettings["bounds"]))
-
-    t0 = time.perf_counter()
-    fitted, fit_report = api.fit(scene)
-    t1 = time.perf_counter()
-    keys, V, _, faces = api.mesh_arrays(scene.target)
-    _, _, edges, _ = api.mesh_arrays(fitted)
-    forces = np.array([fitted.edge_attribute((keys[u], keys[v]), "force") for u, v in edges], dtype=float)
-    fixed = np.array([i for i, key in enumerate(keys) if fitted.vertex_attribute(key, "is_support")], dtype=int)
-    Xfit = np.array([fitted.vertex_coordinates(key) for key in keys])
-    init = mt.initial_materialisation(forces, target_vertices=V, faces=faces, edges=edges, fixed=fixed,
-                                      E=material["E"], thickness=material["thickness"], bounds=bounds,
-                                      percentile=msettings["percentile"])
-    problem = mt.MaterialiseProblem(target_vertices=V, faces=faces, fixed=fixed, E=material["E"], nu=material["nu"],
-                                    thickness=material["thickness"], area_load=scene.area_load,
-                                    membrane_density=scene.membrane_density, smoothing=msettings["smoothing"],
-                                    objective=msettings["objective"])
     ga = task["materialise_method"] == "ga"
-    opt = mt.optimise(problem, thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
-                      bounds=bounds, method=task["materialise_method"], optimise_pressure=msettings["optimise_pressure"],
-                      maxiter=int(task["ga_generations"] if ga else task["materialise_maxiter"]), tol=tol,
-                      popsize=int(task["ga_popsize"]), seed=0)
-    t2 = time.perf_counter()
-    grouping = group_thickness(opt.relative_thickness, k, weights=problem.area)
-    grp = mt.optimise_grouped(problem, grouping.labels, group_thickness0=grouping.centres, strain0=opt.strain,
-                              pressure0=opt.pressure, bounds=bounds, optimise_pressure=msettings["optimise_pressure"],
-                              maxiter=int(task["grouped_maxiter"]), tol=tol)
-    t3 = time.perf_counter()
+    st = stages(scene, settings={
+        "method": task["materialise_method"], "tol": tol, "popsize": int(task["ga_popsize"]),
+        "maxiter": int(task["ga_generations"] if ga else task["materialise_maxiter"]),
+        "norm_maxiter": int(task["materialise_maxiter"]), "grouped_maxiter": int(task["grouped_maxiter"])})
+    fit_report, opt, grp, problem = st["fit_report"], st["opt"], st["grp"], st["problem"]
+    keys, fixed, Xfit, times = st["keys"], st["fixed"], st["Xfit"], st["times"]
 
     span = float(fit_report["span"])
     free = np.setdiff1d(np.arange(len(keys)), fixed)
     row = {c: task.get(c) for c in COLUMNS if c in task}
-    row.update({"materials": k, "vertices": len(keys), "faces": len(faces), "span_m": span,
-                "fit_time_s": t1 - t0, "materialise_time_s": t2 - t1, "group_time_s": t3 - t2, "total_time_s": t3 - t0})
+    row.update({"materials": k, "vertices": len(keys), "faces": len(st["faces"]), "span_m": span,
+                "fit_time_s": times["fit"], "materialise_time_s": times["materialise"], "group_time_s": times["group"],
+                "total_time_s": sum(times.values())})
     for name, X in (("fit", Xfit), ("materialise", opt.vertices[: len(keys)]), ("grouped", grp.vertices[: len(keys)])):
         d = ref.distance(X[free])
         prefix = "" if name == "grouped" else name + "_"

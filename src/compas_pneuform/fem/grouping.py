@@ -9,6 +9,10 @@ dynamic programming on the sorted values, not by random-start Lloyd iterations):
 over all assignments g of the faces to k groups, with c_j the weighted mean of group j. In one
 dimension the optimal groups are contiguous runs of the sorted values, so a DP over split points
 finds the global optimum in O(k n^2) time (vectorised over the split point; n = number of faces).
+
+When the re-optimisation of the group values drives two groups onto the same value (typically
+both onto a thickness bound) one material is wasted; :func:`split_collapsed` merges them and
+spends the freed group on splitting the most heterogeneous remaining group in two.
 """
 
 from typing import NamedTuple
@@ -17,7 +21,7 @@ import numpy as np
 
 from compas_pneuform.errors import InputError
 
-__all__ = ["Grouping", "group_thickness", "grouping_cost"]
+__all__ = ["Grouping", "group_thickness", "grouping_cost", "split_collapsed"]
 
 
 class Grouping(NamedTuple):
@@ -164,3 +168,71 @@ def group_thickness(values, k, *, weights=None):
         label_u[keep] = label_k
     labels = label_u[inverse]
     return Grouping(labels=labels, centres=centres, cost=float(D[k - 1, n]))
+
+
+def split_collapsed(labels, group_values, values, *, weights=None, tol=1e-3):
+    """Merge two groups of (nearly) equal value and split the most heterogeneous other group.
+
+    Parameters
+    ----------
+    labels : array_like of int, shape (f,)
+        Group of each face, 0..k-1.
+    group_values : array_like, shape (k,)
+        Current value of each group (e.g. the re-optimised relative thickness).
+    values : array_like, shape (f,)
+        Per-face values the grouping came from (e.g. the per-face optimum).
+    weights : array_like, shape (f,), optional
+        Face weights (areas, m^2); default ones.
+    tol : float
+        Two groups whose values differ by at most this are collapsed.
+
+    Returns
+    -------
+    (labels, group_values) or None
+        None when no two groups are collapsed or no other group holds distinct values. Else the
+        new assignment (the collapsed pair merged into the lower index a; the freed index b holds
+        the upper half of the split group, split by the optimal 1-D 2-partition of ``values``)
+        and start values: a keeps its value, the two halves the split group's value shifted by
+        the offsets of their means from the group's weighted mean of ``values``.
+
+    Examples
+    --------
+    >>> lab, g = split_collapsed([0, 0, 1, 1, 2, 2], [0.3, 1.2, 1.2], [0.2, 0.4, 1.1, 1.2, 1.2, 1.2])
+    >>> lab.tolist(), [round(float(x), 6) for x in g]
+    ([0, 2, 1, 1, 1, 1], [0.2, 1.2, 0.4])
+    """
+    labels = np.asarray(labels, dtype=int).ravel()
+    g = np.asarray(group_values, dtype=float).ravel()
+    v = np.asarray(values, dtype=float).ravel()
+    w = np.ones_like(v) if weights is None else np.asarray(weights, dtype=float).ravel()
+    if v.shape != labels.shape or w.shape != labels.shape:
+        raise InputError(f"split_collapsed: {labels.size} labels, {v.size} values and {w.size} weights")
+    if labels.size == 0 or labels.min() < 0 or labels.max() >= g.size:
+        raise InputError(f"split_collapsed: labels must lie in 0..{g.size - 1}")
+    if g.size < 2:
+        return None
+    order = np.argsort(g, kind="stable")
+    gaps = np.diff(g[order])
+    i = int(np.argmin(gaps))
+    if gaps[i] > tol:
+        return None
+    a, b = sorted((int(order[i]), int(order[i + 1])))
+    new = np.where(labels == b, a, labels)
+    best, cost = None, 0.0
+    for j in range(g.size):
+        sel = new == j
+        if j in (a, b) or not np.any(sel) or np.ptp(v[sel]) == 0.0:
+            continue
+        c = grouping_cost(v[sel], np.zeros(int(sel.sum()), dtype=int), w[sel])
+        if c > cost:
+            best, cost = j, c
+    if best is None:
+        return None
+    sel = np.flatnonzero(new == best)
+    half = group_thickness(v[sel], 2, weights=w[sel])
+    mean = float(np.sum(w[sel] * v[sel]) / np.sum(w[sel]))
+    new[sel[half.labels == 1]] = b
+    out = g.copy()
+    out[best] = g[best] + half.centres[0] - mean
+    out[b] = g[best] + half.centres[1] - mean
+    return new, out

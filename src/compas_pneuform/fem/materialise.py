@@ -41,6 +41,25 @@ adjoint solve K^T lambda = df/dX with the factor of the converged tangent, then
 df/dtheta = -lambda . dR/dtheta for theta = thickness, rest shape (through r) and pressure.
 The genetic option (``method="ga"``) is scipy's differential evolution over a reduced
 parametrisation (see :func:`optimise`).
+
+The acceptance measure of a materialisation is the *maximum* deviation, while eq 18 sums squares.
+With ``norm`` P > 2 the data term becomes ``n M_P(d / h)^2``, M_P the power mean of exponent P of
+the distances d of the n free target vertices: a smooth approximation of ``n max(d / h)^2`` from
+below (P = 2 is eq 18 exactly), with the same adjoint machinery: the adjoint right-hand side
+``2 (X_i - S_i) / h^2`` of eq 18 is weighted per vertex by ``s^(2/P - 1) v_i^(P-2)``, with
+``v_i = d_i / max d`` and ``s`` the mean of ``v^P``.
+
+Concrete load
+-------------
+The wet concrete is sprayed onto the membrane in the shape of the target: by default
+(``concrete="dead"``) it is a fixed mass, its weight ``q A`` (q in N/m^2, A the area of the target
+surface) lumped onto the FEM vertices (a third of each triangle's target area per corner) as fixed
+nodal forces along -z. Gravity on a fixed mass is a dead, conservative load: no load stiffness, so
+with the rim fixed the FEM tangent stays symmetric and is factorised by LDL^T (about twice as fast
+per evaluation as the LU of the non-symmetric tangent of a load per current area, measured on the
+creased vault). ``concrete="current"`` keeps the load per current area of the inflated membrane
+(the FEM's ``area_load``). The two differ by the change of area between target and inflated
+membrane, which the optimisation drives towards zero anyway.
 """
 
 import time
@@ -324,7 +343,7 @@ def scaled_rest(vertices, centre, r):
 
 def initial_materialisation(
     forces, *, target_vertices, faces, edges, fixed, E, thickness, bounds=(0.12, 1.2), percentile=95.0,
-    network_vertices=None,
+    network_vertices=None, strain_bounds=None,
 ):
     """Thickness per face and rest-shape scale from the fitted edge forces (eqs 15-17).
 
@@ -348,6 +367,11 @@ def initial_materialisation(
         Bounds of the relative thickness t / t0.
     percentile : float
         Area-weighted percentile of the face forces that is mapped onto the upper bound.
+    strain_bounds : (float, float), optional
+        Bounds of the uniform strain c (those of the optimisation): c is clipped into them. A fit
+        with force densities far beyond what a membrane can carry (e.g. along the straight lines
+        of a barrel vault, where any force is in equilibrium) would otherwise give an absurd rest
+        scale r = 1 / (1 + c); with the clip those faces end at the upper thickness bound.
     network_vertices : array_like (n, 3), optional
         Geometry of the fitted network the forces belong to (its vertices may have slid along the
         target surface); the tributary widths are measured on it. Default ``target_vertices``.
@@ -385,6 +409,8 @@ def initial_materialisation(
     cum = np.cumsum(area[order]) / area.sum()
     n_ref = nf[order][min(np.searchsorted(cum, percentile / 100.0 - 1e-12), len(nf) - 1)]
     strain = n_ref / (E * thickness * hi)
+    if strain_bounds is not None:
+        strain = float(np.clip(strain, *map(float, strain_bounds)))
     rel = np.clip(nf / (E * thickness * strain), lo, hi)
     r = 1.0 / (1.0 + strain)
     centre = V[fixed].mean(axis=0)
@@ -435,6 +461,36 @@ class Evaluation(NamedTuple):
     grad_rest: np.ndarray = None
 
 
+def _power_mean_squared(u, P):
+    """``n M_P(u)^2`` of non-negative u (n values) and the weights w with d/du_i = 2 w_i u_i.
+
+    M_P(u) = (sum u_i^P / n)^(1/P) is the power mean: for P = 2 the value is the sum of squares,
+    for growing P it tends to n max(u)^2 from below (M_2 <= M_P <= max u). Evaluated relative to
+    max u, so that large P neither overflows nor underflows.
+
+    Examples
+    --------
+    >>> v, w = _power_mean_squared(np.array([3.0, 4.0]), 2.0)
+    >>> float(v), w.tolist()
+    (25.0, [1.0, 1.0])
+    >>> v, w = _power_mean_squared(np.array([1.0, 3.0]), 8.0)
+    >>> bool(np.isclose(v, 2 * ((1 + 3**8) / 2) ** 0.25)), bool(0.8 * 2 * 3.0**2 < v < 2 * 3.0**2)
+    (True, True)
+    """
+    P = float(P)
+    if P == 2.0:
+        return float(u @ u), np.ones_like(u)
+    if P < 2.0:
+        raise InputError(f"materialise: the norm exponent must be >= 2, got {P}")
+    m = float(u.max()) if u.size else 0.0
+    if m == 0.0:
+        return 0.0, np.zeros_like(u)
+    v = u / m
+    s = float(np.mean(v**P))
+    # d(n m^2 s^(2/P)) / du_i = 2 s^(2/P - 1) v_i^(P-1) m  =  2 [s^(2/P - 1) v_i^(P-2)] u_i
+    return len(u) * m * m * s ** (2.0 / P), s ** (2.0 / P - 1.0) * v ** (P - 2.0)
+
+
 class MaterialiseProblem:
     """The membrane materialisation problem of one target (eq 18), with adjoint gradients.
 
@@ -456,6 +512,14 @@ class MaterialiseProblem:
         Thickness t0 of the standard membrane (m).
     area_load : float
         Concrete weight per area, N/m^2 acting in -z (0: not simulated).
+    concrete : {"dead", "current"}
+        How the concrete weight is applied. ``"dead"`` (default): the wet concrete is a fixed mass
+        sprayed onto the target surface, ``area_load`` times the target area lumped onto the
+        vertices (a third of each FEM triangle's target area to each corner) as fixed nodal forces
+        along -z: a conservative load with no stiffness of its own, so with a fixed rim the tangent
+        stays symmetric (LDL^T). ``"current"``: ``area_load`` per *current* area of the inflated
+        membrane (the FEM's ``area_load``; non-symmetric tangent, LU). The two differ by the
+        area change between target and inflated membrane, which the optimisation drives to zero.
     membrane_density : float
         Density of the membrane (kg/m^3) for its own weight (0: not simulated).
     centre : array_like (3,), optional
@@ -480,6 +544,7 @@ class MaterialiseProblem:
         nu,
         thickness,
         area_load=0.0,
+        concrete="dead",
         membrane_density=0.0,
         centre=None,
         smoothing=1e-3,
@@ -491,6 +556,8 @@ class MaterialiseProblem:
 
         if objective not in ("surface", "vertex"):
             raise InputError(f"materialise: objective must be 'surface' or 'vertex', got {objective!r}")
+        if concrete not in ("dead", "current"):
+            raise InputError(f"materialise: concrete must be 'dead' or 'current', got {concrete!r}")
         self.tri = triangulate(target_vertices, faces)
         self.faces = [list(map(int, f)) for f in faces]
         self.fixed = np.unique(np.asarray(fixed, dtype=int).ravel())
@@ -502,6 +569,7 @@ class MaterialiseProblem:
         self.n = n
         self.E, self.nu, self.t0 = float(E), float(nu), float(thickness)
         self.area_load = float(area_load)
+        self.concrete = concrete
         self.membrane_density = float(membrane_density)
         self.smoothing = float(smoothing)
         self.rest_smoothing = float(rest_smoothing)
@@ -522,6 +590,13 @@ class MaterialiseProblem:
         self.model = MembraneModel(
             rest_vertices=self.target, triangles=self.tri.triangles, fixed=self.fixed, E=self.E, nu=self.nu
         )
+        self.point_loads = None
+        if self.area_load and concrete == "dead":
+            X = self.target[self.tri.triangles]
+            a = 0.5 * np.linalg.norm(np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]), axis=1)
+            lumped = np.bincount(self.tri.triangles.ravel(), weights=np.repeat(a / 3.0, 3), minlength=len(self.target))
+            self.point_loads = np.zeros_like(self.target)
+            self.point_loads[:, 2] = -self.area_load * lumped  # N
         self._x = self.target.copy()
         self._params = None  # parameters of the equilibrium self._x
         self.nsolves = 0
@@ -533,7 +608,9 @@ class MaterialiseProblem:
         kw = {"thickness": self.t0 * np.asarray(tau, dtype=float)[self.tri.face]}
         if pressure:
             kw["pressure"] = float(pressure)
-        if self.area_load:
+        if self.point_loads is not None:
+            kw["point_loads"] = self.point_loads
+        elif self.area_load:
             kw["area_load"] = self.area_load
         if self.membrane_density:
             kw["membrane_density"] = self.membrane_density
@@ -624,8 +701,13 @@ class MaterialiseProblem:
 
     # -- objective ----------------------------------------------------------------------------
 
-    def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None):
+    def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None, norm=2.0):
         """Objective of eq 18 and, with ``gradient``, its adjoint gradient.
+
+        The data term is ``n M_P(d / h)^2`` with M_P the power mean of exponent P = ``norm`` of
+        the distances d of the n free target vertices: P = 2 is eq 18's sum of squares; a larger
+        P (8-16) is a smooth approximation of ``n max(d / h)^2``, the squared *maximum* distance,
+        from below (``M_2 <= M_P <= max``), so the smoothing weight keeps its meaning.
 
         Parameters
         ----------
@@ -641,6 +723,8 @@ class MaterialiseProblem:
 
         x0 : array_like (N, 3), optional
             Newton start (default: the previous equilibrium).
+        norm : float
+            Exponent P >= 2 of the data term (see above).
 
         Returns
         -------
@@ -653,14 +737,15 @@ class MaterialiseProblem:
         S, d = self.deviation(X)
         diff = X[: self.n] - S
         Lt = self.L @ tau
-        f = float(np.sum(diff**2) / self.h**2 + self.smoothing * (Lt @ Lt))
+        data, wdata = _power_mean_squared(d[self.measured] / self.h, norm)
+        f = float(data + self.smoothing * (Lt @ Lt))
         if offset is not None:
             Lo = self.Lv @ (np.asarray(offset, dtype=float).reshape(-1, 3) / self.h)
             f += self.rest_smoothing * float(np.sum(Lo**2))
         if not gradient:
             return Evaluation(f, None, None, None, X, d, res)
         rhs = np.zeros_like(X)
-        rhs[: self.n] = 2.0 * diff / self.h**2
+        rhs[: self.n][self.measured] = (2.0 / self.h**2) * wdata[:, None] * diff[self.measured]
         lam = np.asarray(self.model.adjoint(rhs), dtype=float).ravel()
         sens = self.model.sensitivities(X, **self.loads(tau, pressure))
         g_tau = -self.t0 * (self.P.T @ (sens["thickness"].T @ lam)) + 2.0 * self.smoothing * (self.L.T @ Lt)
@@ -746,8 +831,9 @@ class MaterialiseResult(NamedTuple):
 class _Scaled:
     """L-BFGS-B over z = [z_tau (tau = M z_tau), c / c0, (p / p0), (offset / h)] with failure handling."""
 
-    def __init__(self, problem, M, strain0, pressure0, fix_pressure, free_rest):
+    def __init__(self, problem, M, strain0, pressure0, fix_pressure, free_rest, norm=2.0):
         self.pb, self.M = problem, M
+        self.norm = float(norm)
         self.c0, self.p0 = float(strain0), float(pressure0)
         self.fix_p = fix_pressure or pressure0 == 0.0
         self.free_rest = bool(free_rest)
@@ -779,7 +865,7 @@ class _Scaled:
             # sit on another branch (SVK membranes have several equilibria where in compression)
             self.pb._x, self.pb._params = self.best_x, self.best_params
         try:
-            ev = self.pb.evaluate(tau, c, p, offset=offset)
+            ev = self.pb.evaluate(tau, c, p, offset=offset, norm=self.norm)
         except PneuformError:
             self.nfail += 1
             if self.last is None:
@@ -810,8 +896,8 @@ class _Scaled:
 
 
 def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0, history, method, message,
-            labels=None, groups=None, x0=None):
-    ev = problem.evaluate(tau, c, p, offset=offset, gradient=False, x0=x0)
+            labels=None, groups=None, x0=None, norm=2.0):
+    ev = problem.evaluate(tau, c, p, offset=offset, gradient=False, x0=x0, norm=norm)
     d = problem.surface_deviation(ev.vertices)
     r = 1.0 / (1.0 + c)
     return MaterialiseResult(
@@ -840,9 +926,9 @@ def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0,
 
 def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
             maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0,
-            rest_bound=3.0):
+            rest_bound=3.0, norm=2.0, rest_limit=None):
     t_start = time.perf_counter()
-    fun = _Scaled(problem, M, strain0, pressure0, fix_pressure, free_rest)
+    fun = _Scaled(problem, M, strain0, pressure0, fix_pressure, free_rest, norm)
     lo, hi = bounds
     c_lo, c_hi = strain_bounds
     z0 = [np.clip(z_tau0, lo, hi), [1.0]]
@@ -855,7 +941,7 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         off = np.zeros(3 * len(problem.target)) if offset0 is None else np.asarray(offset0, float).ravel()
         # each rest coordinate moves at most rest_bound * c0 * h: neighbouring rest lengths then
         # change by less than the prestrain, so no region of the membrane turns slack
-        b = rest_bound * strain0 * problem.h / fun.offset_scale
+        b = (rest_bound * strain0 * problem.h if rest_limit is None else float(rest_limit)) / fun.offset_scale
         z0.append(np.clip(off / fun.offset_scale, -b, b))
         bnds += [(-b, b)] * len(off)
     z0 = np.concatenate(z0)
@@ -890,7 +976,7 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         nfev=fun.nfev, t0=t_start, history=fun.history, method=method,
         message="max deviation {:.3g} m <= deviation_tol".format(fun.best_dev) if reached else opt.message,
         labels=labels,
-        groups=None if labels is None else np.asarray(z[: M.shape[1]], float), x0=fun.best_x,
+        groups=None if labels is None else np.asarray(z[: M.shape[1]], float), x0=fun.best_x, norm=norm,
     )
 
 
@@ -965,7 +1051,10 @@ def optimise(
     popsize=10,
     free_rest=False,
     rest_bound=3.0,
+    rest_limit=None,
     deviation_tol=0.0,
+    norm=2.0,
+    offset0=None,
     callback=None,
 ):
     """Optimise the relative thickness per face, the rest scale r and the pressure p (eq 18).
@@ -998,6 +1087,11 @@ def optimise(
     rest_bound : float
         With ``free_rest``: each rest coordinate moves at most ``rest_bound * strain0 * h`` (h the
         mean edge length), so that no part of the membrane is cut so long that it turns slack.
+    rest_limit : float, optional
+        With ``free_rest``: the bound of each rest coordinate's offset in m, replacing
+        ``rest_bound * strain0 * h``. A sequence of stages should share one limit (the pipeline
+        takes it from the initial strain): a stage started with a smaller ``strain0`` would
+        otherwise clip the offsets it starts from.
     maxiter : int
         Iterations (L-BFGS-B) or generations (GA).
     tol : float
@@ -1005,6 +1099,12 @@ def optimise(
         GA population ``tol``).
     deviation_tol : float
         Adjoint only: stop (converged) as soon as the max deviation is at most this (m).
+    norm : float
+        Adjoint only: exponent P of the power mean in the data term (see
+        :meth:`MaterialiseProblem.evaluate`): 2 = eq 18's sum of squares, 8-16 a smooth
+        approximation of the squared maximum deviation.
+    offset0 : array_like (N, 3), optional
+        With ``free_rest``: start rest offset (m).
     callback : callable(iteration, best objective), optional
 
     Returns
@@ -1019,7 +1119,9 @@ def optimise(
         return _lbfgsb(problem, M, tau0, strain0, pressure0, bounds=bounds, strain_bounds=strain_bounds,
                        pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
                        tol=tol, callback=callback, method="adjoint-free-rest" if free_rest else "adjoint",
-                       free_rest=free_rest, deviation_tol=deviation_tol, rest_bound=rest_bound)
+                       free_rest=free_rest, deviation_tol=deviation_tol, rest_bound=rest_bound, norm=norm,
+                       rest_limit=rest_limit,
+                       offset0=offset0)
     if method == "ga":
         return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
                    fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,
@@ -1043,7 +1145,9 @@ def optimise_grouped(
     offset0=None,
     free_rest=False,
     rest_bound=3.0,
+    rest_limit=None,
     deviation_tol=0.0,
+    norm=2.0,
     callback=None,
 ):
     """Re-optimise k group thicknesses, r and p with the face-to-group assignment fixed.
@@ -1060,7 +1164,7 @@ def optimise_grouped(
     group_thickness0 : array_like (k,)
         Start relative thickness of each group.
     strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest,
-    rest_bound, deviation_tol, callback
+    rest_bound, rest_limit, deviation_tol, norm, callback
         As in :func:`optimise`.
     offset0 : array_like (N, 3), optional
         Start rest offset (m) with ``free_rest`` (e.g. the ungrouped result's ``rest_offset``).
@@ -1082,4 +1186,4 @@ def optimise_grouped(
                    pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
                    tol=tol, callback=callback, method="adjoint-grouped" + ("-free-rest" if free_rest else ""),
                    labels=labels, free_rest=free_rest, offset0=offset0, deviation_tol=deviation_tol,
-                   rest_bound=rest_bound)
+                   rest_bound=rest_bound, norm=norm, rest_limit=rest_limit)
