@@ -165,3 +165,19 @@ def test_barrel_vault_fit_is_certified_from_the_target_and_reports_its_branch():
     else:
         assert report["branch"] == "inflation"
     assert report["fixed_edges"] == int(np.sum(np.isin(edges, fixed).all(axis=1)))
+
+
+@pytest.mark.parametrize("deviation_tol", [1e-2, 1e-3])
+def test_deviation_tol_stops_once_every_vertex_is_that_close(deviation_tol):
+    """deviation_tol (m) ends the fit, converged with criterion "deviation", as soon as no free vertex
+    is farther from the faceted target (brute-force distances), earlier than the full match."""
+    start, edges, faces, fixed, free, tx, tri = faceted_problem()
+    kw = dict(vertices=start, edges=edges, fixed=fixed, faces=faces, target_vertices=tx, target_triangles=tri,
+              pressure=800.0)
+    full = fit_forcedensities(**kw)
+    r = fit_forcedensities(deviation_tol=deviation_tol, **kw)
+    assert r.converged and r.criterion == "deviation" and r.iterations < full.iterations
+    a, b, c = tx[tri[:, 0]], tx[tri[:, 1]], tx[tri[:, 2]]
+    dist = [min(np.linalg.norm(p - brute_closest(p, *abc)[0]) for abc in zip(a, b, c)) for p in r.vertices[free]]
+    assert max(dist) <= deviation_tol
+    assert max(dist) > 1e3 * full.deviation[free].max()  # it did stop early: the full fit goes much closer

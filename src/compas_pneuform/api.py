@@ -15,7 +15,6 @@ from scipy.spatial import ConvexHull
 from scipy.spatial import QhullError
 
 from .errors import ConvergenceError
-from .errors import PneuformError
 from .errors import SceneError
 from .scene import GRAVITY
 from .scene import Scene

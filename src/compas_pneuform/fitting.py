@@ -272,9 +272,8 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
         Stationarity: converged if ``max |q df/dq|`` over the free variables (projected on the
         bounds) is at most ``gtol * f``.
     deviation_tol : float
-        m. Stop, and count as converged (``criterion="deviation"``), once the sum of the squared
-        distances is at most ``deviation_tol**2``, so that no vertex is farther than
-        ``deviation_tol`` from the target. 0 (default): fit to a match or to stationarity. On a
+        m. Stop, and count as converged (``criterion="deviation"``), once no free vertex is farther
+        than ``deviation_tol`` from the target. 0 (default): fit to a match or to stationarity. On a
         faceted target whose creases the network can only approach with ever larger q (the
         infimum of the distance is not attained), this is the criterion that ends a fit.
     progress : bool
@@ -387,7 +386,7 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
                 problem.x = None
         if objective == "surface":
             s, outer, its = _outer_loop(problem, s, sbounds, maxiter - iterations, tol, after_iteration, fsmall, gtol,
-                                        active)
+                                        active, deviation_tol)
         else:
             out = _levenberg_marquardt(problem, problem.model(None), s, sbounds, maxiter, tol, after_iteration,
                                        fsmall, gtol, active)
@@ -426,15 +425,16 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
 
     f, g, res = problem.value_and_grad(q)
     stationarity = _stationarity(f, g * q, np.log(q), sbounds, active)
-    criterion = ("matched" if f <= fmatch else "deviation" if f <= fsmall else "stationary" if stationarity <= gtol
-                 else None)
-    converged = criterion is not None
-    check = _certify(problem, q, res, tv if len(tv) == n else None, span)
     x = res.vertices
     if surface is not None:
         deviation = surface.closest(x)[1]
     else:
         deviation = np.linalg.norm(x - tv, axis=1)
+    within = deviation_tol > 0 and float(deviation[data.free].max(initial=0.0)) <= deviation_tol
+    criterion = ("matched" if f <= fmatch else "deviation" if within else "stationary" if stationarity <= gtol
+                 else None)
+    converged = criterion is not None
+    check = _certify(problem, q, res, tv if len(tv) == n else None, span)
     return FitResult(q, x, res.forces, res.lengths, res.reactions, deviation, converged and check.reproduced,
                      iterations, f, float(np.abs(g).max()), history, res, time.perf_counter() - t0,
                      stationary=bool(converged), stationarity=stationarity, outer_iterations=outer,
@@ -500,7 +500,7 @@ def _certify(problem, q, res, target, span):
     return Certificate(start, reproduced, mismatch, branch, im, eq, error)
 
 
-def _outer_loop(problem, s, sbounds, maxiter, tol, after_iteration, fsmall, gtol, active):
+def _outer_loop(problem, s, sbounds, maxiter, tol, after_iteration, fsmall, gtol, active, deviation_tol=0.0):
     """Levenberg-Marquardt on frozen target features, refreshed until they no longer change.
 
     Returns (s, outer iterations, inner iterations). Every outer iteration finds the closest
@@ -565,6 +565,8 @@ def _outer_loop(problem, s, sbounds, maxiter, tol, after_iteration, fsmall, gtol
             break
         if fnew <= fsmall:
             break
+        if deviation_tol and np.linalg.norm(new.residual(problem.x[free]).reshape(-1, 3), axis=1).max() <= deviation_tol:
+            break  # every vertex within deviation_tol of the target (the refreshed features are the closest)
     return s, outer, its
 
 
