@@ -209,3 +209,28 @@ def test_writers_refuse_to_overwrite_inputs(tmp_path):
     with pytest.raises(InputError, match="refusing"):  # the same file under another name
         io.write_bytes_atomic(b"x", str(tmp_path / "." / "target.json"), inputs=[str(src)])
     assert src.read_bytes() == before
+
+
+def test_rest_mesh_keeps_its_dead_concrete_and_rejects_a_bad_one(tmp_path):
+    """A pipeline rest mesh's concrete (mesh attributes concrete/area_load, vertex concrete_load in N)
+    survives reading; a mesh with only area_load (a fitted network) reads too; nonsense is an error."""
+    mesh = Mesh.from_vertices_and_faces([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    mesh.vertex_attribute(1, "concrete_load", [0.0, 0.0, -5.0])
+    mesh.attributes.update({"concrete": "dead", "area_load": 313.92})
+    path = str(tmp_path / "rest.json")
+    compas.json_dump(mesh, path)
+    back = io.read_mesh(path)
+    assert back.attributes["concrete"] == "dead" and back.attributes["area_load"] == 313.92
+    assert back.vertex_attribute(1, "concrete_load") == [0.0, 0.0, -5.0]
+    del mesh.attributes["concrete"]
+    compas.json_dump(mesh, path)
+    assert "concrete" not in io.read_mesh(path).attributes
+    mesh.attributes["concrete"] = "wet"
+    compas.json_dump(mesh, path)
+    with pytest.raises(InputError, match="concrete='wet'"):
+        io.read_mesh(path)
+    mesh.attributes["concrete"] = "dead"
+    mesh.vertex_attribute(1, "concrete_load", [0.0, "x", -5.0])
+    compas.json_dump(mesh, path)
+    with pytest.raises(InputError, match="vertex 1 has concrete_load"):
+        io.read_mesh(path)

@@ -224,9 +224,10 @@ def _build(data, source):
         except ValueError:
             raise InputError("{}: face {!r} must be a list of integer vertex keys, got {!r}".format(source, fkey, fverts)) from None
     attributes = _mapping(data.get("attributes"), "attributes", source)
-    concrete = {key: attributes[key] for key in ("concrete", "area_load") if key in attributes}
-    if concrete and not (concrete.get("concrete") in ("dead", "current") and isinstance(
-            concrete.get("area_load"), (int, float)) and math.isfinite(concrete["area_load"])):
+    # how a rest mesh written by the pipeline carries its concrete (kept only with "concrete")
+    concrete = {key: attributes.get(key) for key in ("concrete", "area_load")} if "concrete" in attributes else {}
+    if concrete and not (concrete["concrete"] in ("dead", "current") and isinstance(
+            concrete["area_load"], (int, float)) and math.isfinite(concrete["area_load"])):
         raise InputError("{}: attributes concrete={!r}, area_load={!r} (must be 'dead' or 'current' and N/m^2)".format(
             source, concrete.get("concrete"), concrete.get("area_load")))
     return _assemble(vertices, faces, source, concrete)
