@@ -517,8 +517,9 @@ class MaterialiseProblem:
         sprayed onto the target surface, ``area_load`` times the target area lumped onto the
         vertices (a third of each FEM triangle's target area to each corner) as fixed nodal forces
         along -z: a conservative load with no stiffness of its own, so with a fixed rim the tangent
-        stays symmetric (LDL^T). ``"current"``: ``area_load`` per *current* area of the inflated
-        membrane (the FEM's ``area_load``; non-symmetric tangent, LU). The two differ by the
+        stays symmetric (one sparse Cholesky per Newton step). ``"current"``: ``area_load`` per
+        *current* area of the inflated membrane (the FEM's ``area_load``; non-symmetric tangent,
+        GMRES preconditioned by the Cholesky factor of its symmetric part). The two differ by the
         area change between target and inflated membrane, which the optimisation drives to zero.
     membrane_density : float
         Density of the membrane (kg/m^3) for its own weight (0: not simulated).
