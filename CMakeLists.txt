@@ -31,12 +31,14 @@ if(PNEUFORM_NATIVE)
   endif()
 endif()
 
-add_library(pneuform_core STATIC cpp/membrane.cpp cpp/loads.cpp cpp/model.cpp cpp/solver.cpp cpp/cholesky.cpp)
+add_library(pneuform_core STATIC cpp/core/membrane.cpp cpp/core/loads.cpp cpp/core/model.cpp cpp/core/solver.cpp
+  cpp/linalg/cholesky.cpp)
 target_include_directories(pneuform_core PUBLIC cpp)
 target_link_libraries(pneuform_core PUBLIC Eigen3::Eigen)
 set_target_properties(pneuform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(pneuform_core PUBLIC -O3 ${PNEUFORM_ARCH_FLAGS})
 
-pybind11_add_module(_membrane cpp/bindings/membrane_bindings.cpp)
-target_link_libraries(_membrane PRIVATE pneuform_core)
-install(TARGETS _membrane LIBRARY DESTINATION compas_pneuform/fem)
+# One compiled module, compas_pneuform._core; each topic is bound by its own file.
+pybind11_add_module(_core cpp/bindings/module.cpp cpp/bindings/linalg.cpp cpp/bindings/model.cpp)
+target_link_libraries(_core PRIVATE pneuform_core)
+install(TARGETS _core LIBRARY DESTINATION compas_pneuform)

@@ -1,11 +1,11 @@
-"""Sparse supernodal Cholesky of the C++ core (``_membrane.SparseCholesky``) against dense solves."""
+"""Sparse supernodal Cholesky of the C++ core (``compas_pneuform._core.SparseCholesky``) against dense solves."""
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
 from compas_pneuform import equilibrium as eq
-from compas_pneuform.fem._membrane import SparseCholesky
+from compas_pneuform._core import SparseCholesky
 
 
 def grid_laplacian(nx, ny, rng, shift=0.0, dirichlet=True):

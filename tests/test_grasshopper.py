@@ -338,7 +338,7 @@ def test_rhino_side_imports_without_the_numerics():
     """As in Rhino's own Python: the compiled FEM and the Scene module do not import there."""
     script = (
         "import sys\n"
-        "for name in ('compas_pneuform.fem._membrane', 'compas_pneuform.scene', 'compas_pneuform.api'):\n"
+        "for name in ('compas_pneuform._core', 'compas_pneuform.scene', 'compas_pneuform.api'):\n"
         "    sys.modules[name] = None\n"
         "from compas_pneuform import ghpython, rpc\n"
         "assert not ghpython.local_available()\n"

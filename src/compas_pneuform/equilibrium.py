@@ -23,7 +23,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigs, splu
 
 from .errors import ConvergenceError, InputError, NoEquilibriumError
-from .fem._membrane import SparseCholesky
+from ._core import SparseCholesky
 from .loads import FaceLoads, SparsePattern
 
 __all__ = ["EquilibriumResult", "FDMData", "solve_equilibrium"]

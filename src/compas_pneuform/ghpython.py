@@ -48,7 +48,7 @@ __all__ = [
 #: Key of the running :class:`~compas_pneuform.rpc.ServerProcess` in Grasshopper's sticky dict.
 STICKY_KEY = "compas_pneuform.rpc.server"
 
-_NUMERIC_MODULES = ("compas_pneuform.api", "compas_pneuform.pipeline", "compas_pneuform.fem._membrane")
+_NUMERIC_MODULES = ("compas_pneuform.api", "compas_pneuform.pipeline", "compas_pneuform._core")
 
 
 def local_available():

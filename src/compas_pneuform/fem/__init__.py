@@ -1,1 +1,1 @@
-"""Membrane finite elements: the compiled core (``_membrane``) and its Python front end (``membrane``)."""
+"""Membrane finite elements: the Python front end (``membrane``) over the compiled core (``compas_pneuform._core``)."""

@@ -20,7 +20,7 @@ Loads (each only computed when non-zero):
 * ``point_loads`` (n, 3) N, dead loads.
 
 Solver: Newton-Raphson with the exact tangent, a sparse supernodal Cholesky factorisation of the
-C++ core (``_membrane.SparseCholesky``: AMD order, symbolic analysis once per model, dense
+C++ core (``_core.SparseCholesky``: AMD order, symbolic analysis once per model, dense
 Eigen kernels; it reports a tangent that is not positive definite) and an Armijo line search on
 the total potential. With a non-conservative load (free-rim follower pressure, current-area
 load) the tangent is non-symmetric: it is solved by GMRES preconditioned with the Cholesky factor
@@ -51,7 +51,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from compas_pneuform.errors import ConvergenceError, InputError
-from compas_pneuform.fem import _membrane
+from compas_pneuform import _core
 
 __all__ = ["MembraneModel", "MembraneResult", "simulate_membrane"]
 
@@ -177,7 +177,7 @@ class MembraneModel:
         if fixed_dofs is not None:
             mask |= _array(fixed_dofs, (n, 3), "fixed_dofs", dtype=bool)
         try:
-            self._core = _membrane.Model(rest, tris.astype(np.int32), mask, float(E), float(nu))
+            self._core = _core.Model(rest, tris.astype(np.int32), mask, float(E), float(nu))
         except ValueError as e:
             raise InputError(str(e)) from None
         self.rest_vertices = rest
@@ -217,7 +217,7 @@ class MembraneModel:
         if membrane_density < 0:
             raise InputError(f"membrane_density must be >= 0 kg/m^3, got {membrane_density}")
         pl = np.zeros((0, 3)) if point_loads is None else _array(point_loads, (self.num_vertices, 3), "point_loads")
-        return _membrane.Loads(
+        return _core.Loads(
             thickness=np.ascontiguousarray(t),
             pressure=float(pressure),
             area_load=float(area_load),

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "cholesky.hpp"
+#include "linalg/cholesky.hpp"
 #include "membrane.hpp"
 
 namespace pneuform {
