@@ -20,8 +20,8 @@ import time
 import numpy as np
 from compas_fd.solvers import fd_numpy
 
-from compas_pneuform.equilibrium import solve_equilibrium
-from compas_pneuform.fitting import fit_forcedensities
+from compas_pneuform.fdm.equilibrium import solve_equilibrium
+from compas_pneuform.fit import fit_forcedensities
 
 
 def grid(nx, size=10.0):

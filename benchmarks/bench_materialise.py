@@ -29,7 +29,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 def main(argv=None):
     from compas_pneuform import api
-    from compas_pneuform.fem import materialise as mt
+    from compas_pneuform import materialise as mt
     from compas_pneuform.pipeline import DEFAULTS
     from compas_pneuform.scene import Scene
 

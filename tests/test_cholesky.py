@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from compas_pneuform import equilibrium as eq
+from compas_pneuform.fdm import equilibrium as eq
 from compas_pneuform._core import SparseCholesky
 
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from compas_fd.solvers import fd_numpy
 
-import compas_pneuform.equilibrium as eq
-from compas_pneuform.equilibrium import FDMData, solve_equilibrium
+import compas_pneuform.fdm.equilibrium as eq
+from compas_pneuform.fdm.equilibrium import FDMData, solve_equilibrium
 from compas_pneuform.errors import ConvergenceError, InputError, NoEquilibriumError
-from compas_pneuform.loads import FaceLoads
+from compas_pneuform.fdm.loads import FaceLoads
 
 
 def grid(nx, size=1.0):

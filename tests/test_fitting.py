@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from compas_pneuform.equilibrium import FDMData, solve_equilibrium
+from compas_pneuform.fdm.equilibrium import FDMData, solve_equilibrium
 from compas_pneuform.errors import InputError
-from compas_pneuform.fitting import _Problem, fit_forcedensities
-from compas_pneuform.geometry import TriangleSurface
+from compas_pneuform.fit import FitProblem as _Problem
+from compas_pneuform.fit import fit_forcedensities
+from compas_pneuform.discrete.surface import TriangleSurface
 from test_equilibrium import grid as equilibrium_grid
 
 

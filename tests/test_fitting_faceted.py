@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from compas_pneuform import api
-from compas_pneuform.equilibrium import FDMData, solve_equilibrium
-from compas_pneuform.fitting import _Problem, fit_forcedensities
-from compas_pneuform.geometry import TriangleSurface, closest_point_triangles
+from compas_pneuform.fdm.equilibrium import FDMData, solve_equilibrium
+from compas_pneuform.fit import FitProblem as _Problem
+from compas_pneuform.fit import fit_forcedensities
+from compas_pneuform.discrete.surface import TriangleSurface, closest_point_triangles
 from test_fitting import grid, half_cylinder, triangulate
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from compas_pneuform.errors import InputError
-from compas_pneuform.fem.grouping import group_thickness, grouping_cost
+from compas_pneuform.materialise.grouping import group_thickness, grouping_cost
 
 
 def brute_force(values, weights, k):
@@ -71,7 +71,7 @@ def test_bad_weights():
 
 
 def test_split_collapsed_spends_the_wasted_group_on_the_widest_one():
-    from compas_pneuform.fem.grouping import split_collapsed
+    from compas_pneuform.materialise.grouping import split_collapsed
 
     rng = np.random.default_rng(1)
     values = np.r_[rng.uniform(0.1, 0.3, 5), rng.uniform(0.5, 0.9, 6), np.full(4, 1.2)]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from compas_pneuform.errors import InputError
-from compas_pneuform.loads import FaceLoads, face_loads, face_loads_jacobian
+from compas_pneuform.fdm.loads import FaceLoads, face_loads, face_loads_jacobian
 
 
 def central_jacobian(fun, x, h=1e-6):

@@ -5,7 +5,8 @@ import pytest
 import scipy.sparse as sp
 
 from compas_pneuform.errors import InputError
-from compas_pneuform.fem import materialise as mt
+from compas_pneuform import materialise as mt
+from compas_pneuform.discrete import triangulation
 
 
 def grid(nx, ny, hx=1.0, hy=1.0, z=None):
@@ -22,7 +23,7 @@ def grid(nx, ny, hx=1.0, hy=1.0, z=None):
 
 def test_triangulation_keeps_area_orientation_and_vertices():
     V, F, _, _ = grid(3, 2, z=lambda x, y: 0.1 * x * y)
-    tri = mt.triangulate(V, F)
+    tri = triangulation.triangulate(V, F)
     assert tri.n_target == len(V) and len(tri.vertices) == len(V) + len(F)
     assert np.array_equal(tri.vertices[: len(V)], V)
     assert len(tri.triangles) == 4 * len(F)
@@ -35,12 +36,12 @@ def test_triangulation_keeps_area_orientation_and_vertices():
 
 def test_face_areas_of_a_planar_grid():
     V, F, _, _ = grid(3, 2, hx=0.5, hy=2.0)
-    assert np.allclose(mt.face_areas(V, F), 1.0)
+    assert np.allclose(triangulation.face_areas(V, F), 1.0)
 
 
 def test_face_laplacian_is_the_graph_laplacian_of_face_adjacency():
     _, F, _, _ = grid(3, 3)
-    L = mt.face_laplacian(F).toarray()
+    L = triangulation.face_laplacian(F).toarray()
     assert np.allclose(L, L.T)
     assert np.allclose(L.sum(axis=1), 0.0)
     # corner face has 2 neighbours, edge face 3, the centre face 4
@@ -81,7 +82,7 @@ def test_initial_materialisation_eqs_15_to_17():
     assert np.allclose(nf[unclipped] / (E_mod * m.thickness[unclipped]), m.strain)
     # eqs 15 and 17: l0 = l / (1 + c) for every edge of the rest mesh, r = l0 / l
     assert m.r == pytest.approx(1.0 / (1.0 + m.strain))
-    tri = mt.triangulate(V, F)
+    tri = triangulation.triangulate(V, F)
     l = np.linalg.norm(tri.vertices[E[:, 1]] - tri.vertices[E[:, 0]], axis=1)
     l0 = np.linalg.norm(m.rest_vertices[E[:, 1]] - m.rest_vertices[E[:, 0]], axis=1)
     assert np.allclose(l0, l / (1.0 + m.strain))
@@ -174,7 +175,7 @@ def test_grouped_chain_rule_of_the_scaled_objective():
     pb = problem("surface")
     labels = np.arange(len(pb.faces)) % 3
     G = sp.csr_matrix((np.ones(len(labels)), (np.arange(len(labels)), labels)), shape=(len(labels), 3))
-    fun = mt._Scaled(pb, G, 0.03, 800.0, fix_pressure=False, free_rest=False)
+    fun = mt.ParameterVector(pb, G, 0.03, 800.0, fix_pressure=False, free_rest=False)
     z = np.array([0.4, 0.7, 1.0, 1.1, 0.9])
     f0, g = fun(z)
     base = pb._x.copy()

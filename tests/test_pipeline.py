@@ -61,7 +61,7 @@ def test_grouped_membrane_inflates_to_the_reported_shape(result):
     The dead concrete load is rebuilt from the target alone: q times a third of the target area of
     each centroid-fan triangle at each of its corners."""
     from compas_pneuform.fem.membrane import simulate_membrane
-    from compas_pneuform.geometry import closest_points
+    from compas_pneuform.discrete.surface import closest_points
 
     out, report = result
     rest = Mesh.from_json(str(out / "grouped_rest.json"))

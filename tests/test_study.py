@@ -16,7 +16,7 @@ from compas_pneuform import cli
 from compas_pneuform import study
 from compas_pneuform.errors import InputError
 from compas_pneuform.scene import Scene
-from compas_pneuform.study_plot import pareto_front
+from compas_pneuform.plotting import pareto_front
 
 R = 2.0
 CENTRE = np.array([0.0, 0.0, -1.2])

@@ -25,8 +25,14 @@ import os
 import sys
 import traceback
 
+from . import api
+from . import study
 from .errors import InputError
 from .errors import PneuformError
+from .io import _same_file
+from .pipeline import run as run_pipeline
+from .scene import Scene
+from .workflow.export import write_stage
 
 __all__ = ["main", "command", "COMMANDS"]
 
@@ -51,12 +57,8 @@ def _add_common(parser, output_help):
     parser.add_argument("--strict", action="store_true", help="exit with status 3 if the solver did not converge")
 
 
-def _finish(name, mesh, report, args, scene):
-    from . import io
-
-    io.write_json_atomic(mesh, args.output, inputs=scene.sources)
-    if args.report:
-        io.write_json_atomic(report, args.report, inputs=scene.sources + [args.output])
+def _finish(name, stage, args):
+    report = write_stage(stage, args.output, args.report)
     shown = ("converged", "iterations", "max_deviation", "max_deviation_ratio", "residual", "time_s")
     summary = {k: report[k] for k in shown if k in report}
     print("pneuform {}: {}".format(name, json.dumps(summary)))
@@ -72,13 +74,9 @@ def _fit(parser):
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
 
     def handler(args):
-        from . import api
-        from .scene import Scene
-
         scene = Scene.from_json(args.scene)
         _check_outputs(args, scene)
-        mesh, report = api.fit(scene, progress=args.progress)
-        return _finish("fit", mesh, report, args, scene)
+        return _finish("fit", api.fit(scene, progress=args.progress), args)
 
     return handler
 
@@ -88,13 +86,9 @@ def _simulate(parser):
     _add_common(parser, "deformed membrane (COMPAS mesh JSON)")
 
     def handler(args):
-        from . import api
-        from .scene import Scene
-
         scene = Scene.from_json(args.scene)
         _check_outputs(args, scene)
-        mesh, report = api.simulate(scene)
-        return _finish("simulate", mesh, report, args, scene)
+        return _finish("simulate", api.simulate(scene), args)
 
     return handler
 
@@ -108,11 +102,8 @@ def _run(parser):
     parser.add_argument("--strict", action="store_true", help="exit with status 3 if a stage did not converge")
 
     def handler(args):
-        from .pipeline import run
-        from .scene import Scene
-
         scene = Scene.from_json(args.scene)
-        report = run(scene, args.output, progress=args.progress, method=args.method)
+        report = run_pipeline(scene, args.output, progress=args.progress, method=args.method)
         summary = {name: {k: report[name][k] for k in ("converged", "max_deviation", "max_deviation_ratio") if k in report[name]}
                    for name in ("fit", "materialise", "grouped")}
         print("pneuform run: {}".format(json.dumps(summary)))
@@ -136,17 +127,13 @@ def _study(parser):
                         help="baseline setting, e.g. fit_maxiter=20 (repeatable; see compas_pneuform.study.BASELINE)")
 
     def handler(args):
-        from .study import main
-
-        return main(args)
+        return study.main(args)
 
     return handler
 
 
 def _check_outputs(args, scene):
     """Refuse before any work if an output would overwrite an input."""
-    from .io import _same_file
-
     for out in (args.output, getattr(args, "report", None)):
         if out and os.path.exists(out) and any(_same_file(out, src) for src in scene.sources):
             raise InputError("{}: refusing to overwrite an input file; choose another output path".format(out))

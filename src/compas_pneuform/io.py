@@ -23,8 +23,10 @@ import os
 import tempfile
 
 import compas
+import meshio
 from compas.datastructures import Mesh
 
+from .discrete.checks import check_mesh
 from .errors import InputError
 
 __all__ = [
@@ -234,10 +236,6 @@ def _build(data, source):
 
 
 def _read_meshio(path):
-    try:
-        import meshio
-    except ImportError:  # pragma: no cover - meshio is a dependency
-        raise InputError("{}: reading this format needs meshio (pip install meshio)".format(path)) from None
     if not os.path.isfile(path):
         raise InputError("{}: file not found".format(path))
     try:
@@ -265,9 +263,7 @@ def _read_meshio(path):
 
 
 def _assemble(vertices, faces, source, attributes=None):
-    """Check the mesh (:func:`compas_pneuform.validation.check_mesh`) and build the Mesh."""
-    from .validation import check_mesh
-
+    """Check the mesh (:func:`compas_pneuform.discrete.checks.check_mesh`) and build the Mesh."""
     if not faces:
         raise InputError("{}: mesh has no (loaded) faces".format(source))
     for fkey, fverts in faces.items():

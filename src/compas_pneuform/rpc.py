@@ -91,17 +91,9 @@ def version():
 
 def _as_scene(scene):
     """Coerce a Scene, a (COMPAS JSON or scene-file) dict or a scene-file path to a Scene."""
-    from compas_pneuform.errors import SceneError
-    from compas_pneuform.scene import Scene
+    from compas_pneuform.workflow.compute import as_scene
 
-    if isinstance(scene, Scene):
-        return scene
-    if isinstance(scene, (str, os.PathLike)):
-        return Scene.from_json(os.fspath(scene))
-    if isinstance(scene, dict):
-        return Scene.from_dict(scene)
-    raise SceneError("scene: expected a Scene, a scene dict or the path of a scene JSON file, got {}".format(
-        type(scene).__name__))
+    return as_scene(scene)
 
 
 def fit(scene, **options):
@@ -167,29 +159,11 @@ def materialise(scene, outdir=None, **options):
         wrote, keyed by file name without ``.json``.
     """
     from compas_pneuform import pipeline
+    from compas_pneuform.workflow.export import write_pipeline
 
-    scene = _as_scene(scene)
-    with contextlib.ExitStack() as stack:
-        where = outdir or stack.enter_context(tempfile.TemporaryDirectory(prefix="pneuform-rpc-"))
-        report = pipeline.run(scene, where, **options)
-        meshes = _read_meshes(where)
-    return {"report": report, "meshes": meshes, "outdir": outdir}
-
-
-def _read_meshes(folder):
-    import compas
-    from compas.datastructures import Mesh
-
-    meshes = {}
-    for name in sorted(os.listdir(folder)):
-        if name.endswith(".json") and name != "report.json":
-            try:
-                obj = compas.json_load(os.path.join(folder, name))
-            except Exception:
-                continue
-            if isinstance(obj, Mesh):
-                meshes[name[:-5]] = obj
-    return meshes
+    result = pipeline.run(_as_scene(scene), **options)  # in memory; files only when outdir is given
+    report = write_pipeline(result, outdir) if outdir else result.to_report()
+    return {"report": report, "meshes": result.meshes(), "outdir": outdir}
 
 
 def group(scene=None, *, values=None, materials=None, weights=None):
@@ -221,7 +195,7 @@ def group(scene=None, *, values=None, materials=None, weights=None):
     import numpy as np
 
     from compas_pneuform.errors import InputError
-    from compas_pneuform.fem.grouping import group_thickness
+    from compas_pneuform.materialise import group_thickness
 
     if values is None or materials is None:
         if scene is None and values is None:
@@ -261,7 +235,8 @@ def deviation(mesh, target):
     mesh : Mesh or dict
         The result mesh (COMPAS mesh or its JSON data).
     target : Mesh or dict
-        The target surface; polygons are fan-triangulated.
+        The target surface (:class:`compas_pneuform.discrete.surface.TargetSurface`: its centroid
+        fan, the surface of every deviation the package reports).
 
     Returns
     -------
@@ -283,16 +258,15 @@ def deviation(mesh, target):
     import numpy as np
 
     from compas_pneuform import io
-    from compas_pneuform.api import span as plan_span
-    from compas_pneuform.geometry import closest_points
+    from compas_pneuform.discrete import deviation as surface_deviation
+    from compas_pneuform.discrete import span as plan_span
 
     mesh = io.mesh_from_data(mesh, source="mesh")
     target = io.mesh_from_data(target, source="target")
     points = np.array([mesh.vertex_coordinates(key) for key in mesh.vertices()], dtype=float)
     tv, tf = target.to_vertices_and_faces()
-    triangles = np.array([[face[0], face[i], face[i + 1]] for face in tf for i in range(1, len(face) - 1)], dtype=int)
     tv = np.asarray(tv, dtype=float)
-    _, distance, _ = closest_points(points, tv, triangles)
+    distance = surface_deviation(points, tv, tf)
     supports = [target.vertex_coordinates(k) for k in target.vertices() if target.vertex_attribute(k, "is_support")]
     span = plan_span(supports if len(supports) > 1 else tv)
     dmax = float(np.max(distance)) if len(distance) else 0.0

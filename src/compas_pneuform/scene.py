@@ -27,12 +27,10 @@ from compas.data import Data
 from compas.datastructures import Mesh
 
 from . import io
+from .constants import GRAVITY
 from .errors import SceneError
 
 __all__ = ["Scene", "GRAVITY", "EFFECT_FIELDS"]
-
-#: Standard gravity, m/s^2.
-GRAVITY = 9.81
 
 #: Known effect types and their (required) fields: Pa; m and kg/m^3; kg/m^3; {vertex key: [fx, fy, fz]} N.
 EFFECT_FIELDS = {

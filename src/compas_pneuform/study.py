@@ -8,7 +8,7 @@ sweep             values
 ================  ==================================================================================
 ``resolution``    the target subdivided ``level`` = 1, 2 (3) times (compas ``Mesh.subdivided("quad")``)
 ``tolerance``     the relative tolerance ``tol`` of the fit and of the materialisation
-``fit``           the fit optimiser: the default of :func:`~compas_pneuform.fitting.fit_forcedensities`
+``fit``           the fit optimiser: the default of :func:`~compas_pneuform.fit.fit_forcedensities`
                   (an adjoint Gauss-Newton method), ``lbfgsb`` (adjoint L-BFGS-B), ``gd`` (the paper's
                   gradient descent)
 ``materialise``   the materialisation optimiser: ``adjoint`` (L-BFGS-B) or ``ga`` (differential evolution)
@@ -23,7 +23,7 @@ the deviation reached, max and mean over the free target vertices, relative to t
 (:func:`compas_pneuform.api.span`).
 
 Deviations are measured against the **reference surface**: the scene's original (unsubdivided)
-target, centroid-fan triangulated as in :mod:`compas_pneuform.fem.materialise`, or an analytic
+target, centroid-fan triangulated as in :mod:`compas_pneuform.materialise`, or an analytic
 sphere when the study is given one (``reference={"sphere": [cx, cy, cz, R]}``; subdivided targets
 are then projected onto it). ``surface_error`` is the discretisation error of the final (grouped,
 inflated) membrane: the largest distance to the reference of its vertices, edge midpoints and
@@ -34,13 +34,26 @@ Subdivision keeps the supports: original vertices keep their flags; a new vertex
 (``supports="boundary"`` scenes simply fix the whole new boundary).
 """
 
+import csv
+import inspect
 import json
+import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
+import compas
 import numpy as np
+from tqdm.auto import tqdm
 
+from . import io
+from .discrete.arrays import mesh_arrays
+from .discrete.surface import TargetSurface
 from .errors import InputError
+from .fit import fit_forcedensities
+from .plotting import plot_study
+from .scene import Scene
+from .workflow.compute import as_scene
+from .workflow.compute import run_pipeline
 
 __all__ = ["SWEEPS", "QUICK", "plan", "run_one", "run_study", "subdivide", "write_results", "COLUMNS"]
 
@@ -54,7 +67,7 @@ SWEEPS = {
 }
 
 #: The baseline run (``materials`` None: the scene's own number of materials; ``fit_method``
-#: None: the default of :func:`compas_pneuform.fitting.fit_forcedensities`).
+#: None: the default of :func:`compas_pneuform.fit.fit_forcedensities`).
 BASELINE = {"level": 0, "tol": 1e-9, "fit_method": None, "materialise_method": "adjoint", "materials": None,
             "fit_maxiter": 200, "materialise_maxiter": 150, "grouped_maxiter": 60, "ga_generations": 15,
             "ga_popsize": 8}
@@ -127,22 +140,16 @@ class _Reference:
     """Distance to the reference surface: the original target (triangulated) or a sphere."""
 
     def __init__(self, scene, sphere):
-        from . import api
-        from .fem.materialise import triangulate
-
         self.sphere = None if sphere is None else np.asarray(sphere, float)
         if self.sphere is None:
-            _, V, _, faces = api.mesh_arrays(scene.target)
-            tri = triangulate(V, faces)
-            self.vertices, self.triangles = tri.vertices, tri.triangles
+            _, V, _, faces = mesh_arrays(scene.target)
+            self.surface = TargetSurface(V, faces)
 
     def distance(self, points):
         points = np.asarray(points, float)
         if self.sphere is not None:
             return np.abs(np.linalg.norm(points - self.sphere[:3], axis=1) - self.sphere[3])
-        from .geometry import closest_points
-
-        return np.asarray(closest_points(points, self.vertices, self.triangles)[1], float)
+        return self.surface.distance(points)
 
     def surface_error(self, vertices, triangles):
         """Max distance of the vertices, edge midpoints and centroids of a triangle mesh (m)."""
@@ -169,9 +176,6 @@ def run_one(task):
     dict
         One row of the study (keys :data:`COLUMNS`): times in s, deviations relative to the span.
     """
-    from .pipeline import stages
-    from .scene import Scene
-
     sphere = (task.get("reference") or {}).get("sphere")
     scene0 = Scene.from_dict(json.loads(task["scene"]))
     ref = _Reference(scene0, sphere)
@@ -185,17 +189,18 @@ def run_one(task):
     scene = Scene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material, materials=k,
                   settings=settings)
     ga = task["materialise_method"] == "ga"
-    st = stages(scene, settings={
+    res = run_pipeline(scene, settings={
         "method": task["materialise_method"], "tol": tol, "popsize": int(task["ga_popsize"]),
         "maxiter": int(task["ga_generations"] if ga else task["materialise_maxiter"]),
         "norm_maxiter": int(task["materialise_maxiter"]), "grouped_maxiter": int(task["grouped_maxiter"])})
-    fit_report, opt, grp, problem = st["fit_report"], st["opt"], st["grp"], st["problem"]
-    keys, fixed, Xfit, times = st["keys"], st["fixed"], st["Xfit"], st["times"]
+    fit_report, opt, grp, problem = res.fit.to_report(), res.materialise.result, res.grouped.result, res.problem
+    keys, fixed, Xfit = res.fit.keys, res.fit.fixed, res.fit.fitted_vertices
+    times = {"fit": res.fit.time_s, "materialise": res.materialise.time_s, "group": res.grouped.time_s}
 
     span = float(fit_report["span"])
     free = np.setdiff1d(np.arange(len(keys)), fixed)
     row = {c: task.get(c) for c in COLUMNS if c in task}
-    row.update({"materials": k, "vertices": len(keys), "faces": len(st["faces"]), "span_m": span,
+    row.update({"materials": k, "vertices": len(keys), "faces": len(res.fit.faces), "span_m": span,
                 "fit_time_s": times["fit"], "materialise_time_s": times["materialise"], "group_time_s": times["group"],
                 "total_time_s": sum(times.values())})
     for name, X in (("fit", Xfit), ("materialise", opt.vertices[: len(keys)]), ("grouped", grp.vertices[: len(keys)])):
@@ -243,11 +248,7 @@ def plan(scene, *, sweeps=None, baseline=None, reference=None, quick=False, leve
     ``sweeps``, ``baseline`` and ``reference`` not given are read from the scene's
     ``settings["study"]`` (same keys), if it has them.
     """
-    import compas
-
-    from . import api
-
-    scene = api._as_scene(scene)
+    scene = as_scene(scene)
     own = scene.settings_for("study")
     unknown = sorted(set(own) - {"sweeps", "baseline", "reference"})
     if unknown:
@@ -267,10 +268,6 @@ def plan(scene, *, sweeps=None, baseline=None, reference=None, quick=False, leve
     if base["materials"] is None:
         base["materials"] = int(scene.materials)
     if base["fit_method"] is None:
-        import inspect
-
-        from .fitting import fit_forcedensities
-
         base["fit_method"] = inspect.signature(fit_forcedensities).parameters["method"].default
     if sweeps is None:
         sweeps = dict(SWEEPS)
@@ -321,8 +318,6 @@ def run_study(tasks, *, scheduler=None, workers=None, progress=True, on_row=None
     list of dict
         Rows in task order.
     """
-    from tqdm.auto import tqdm
-
     rows = [None] * len(tasks)
     bar = tqdm(total=len(tasks), desc="study", unit="run", disable=not progress)
 
@@ -333,8 +328,6 @@ def run_study(tasks, *, scheduler=None, workers=None, progress=True, on_row=None
             on_row([r for r in rows if r is not None])
 
     if scheduler is None:
-        import multiprocessing
-
         _single_thread()  # inherited by the spawned workers: deterministic single-threaded BLAS
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = {pool.submit(run_one, t): i for i, t in enumerate(tasks)}
@@ -342,7 +335,7 @@ def run_study(tasks, *, scheduler=None, workers=None, progress=True, on_row=None
                 done(futures[f], f.result())
     else:
         try:
-            from distributed import Client, as_completed as dask_completed
+            from distributed import Client, as_completed as dask_completed  # optional: the dask extra
         except ImportError:  # pragma: no cover
             raise InputError("study: --scheduler needs dask.distributed (pip install compas_pneuform[dask])") from None
         client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
@@ -364,16 +357,13 @@ def write_results(rows, outdir, *, title="Study", inputs=()):
     Returns
     -------
     dict
-        The paths written and the plotted data (see :func:`compas_pneuform.study_plot.plot_study`).
+        The paths written and the plotted data (see :func:`compas_pneuform.plotting.plot_study`).
     """
-    from . import io
-    from .study_plot import plot_study
-
     os.makedirs(outdir, exist_ok=True)
     paths = {name: os.path.join(outdir, "study." + name) for name in ("csv", "md", "png")}
     io.write_text_atomic(to_csv(rows), paths["csv"], inputs=inputs)
     io.write_text_atomic(to_markdown(rows, title=title), paths["md"], inputs=inputs)
-    plotted = plot_study(rows, paths["png"], title=title, inputs=inputs)
+    plotted = plot_study(rows, paths["png"], title=title, inputs=inputs, known=SWEEPS)
     return {"files": paths, "plotted": plotted}
 
 
@@ -392,8 +382,6 @@ def to_csv(rows):
 
 def read_csv(path):
     """Rows of a ``study.csv`` (numbers as float/int, booleans as bool)."""
-    import csv
-
     def parse(v):
         if v in ("True", "False"):
             return v == "True"
@@ -439,14 +427,11 @@ def refinement_rate(rows, column="surface_error"):
 
 def main(args):
     """The ``pneuform study`` handler (see :mod:`compas_pneuform.cli`); returns the exit code."""
-    from .io import _same_file
-    from .scene import Scene
-
     scene = Scene.from_json(args.scene)
     outdir = os.fspath(args.output)
     for name in ("csv", "md", "png"):
         out = os.path.join(outdir, "study." + name)
-        if os.path.exists(out) and any(_same_file(out, src) for src in scene.sources):
+        if os.path.exists(out) and any(io._same_file(out, src) for src in scene.sources):
             raise InputError("{}: refusing to overwrite an input file; choose another output folder".format(out))
     baseline = None
     if args.set:
@@ -460,8 +445,6 @@ def main(args):
             except ValueError:
                 baseline[key.strip()] = value
     tasks = plan(scene, quick=args.quick, levels=args.levels, baseline=baseline)
-    from . import io
-
     os.makedirs(outdir, exist_ok=True)
     partial = os.path.join(outdir, "study.csv")  # rewritten after every run: a long study can be followed
     rows = run_study(tasks, scheduler=args.scheduler, workers=args.workers, progress=True,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hard_helpers import disk_grid, edges_of, fdm_residual, grid
 
-from compas_pneuform.equilibrium import solve_equilibrium
+from compas_pneuform.fdm.equilibrium import solve_equilibrium
 from compas_pneuform.errors import ConvergenceError, InputError, NoEquilibriumError
 
 Q, A = 10.0, 1.0  # N/m, m

@@ -8,7 +8,7 @@ from scipy.optimize import brentq
 
 from compas_pneuform.errors import ConvergenceError, InputError
 from compas_pneuform.fem.membrane import simulate_membrane
-from compas_pneuform.validation import check_mesh
+from compas_pneuform.discrete.checks import check_mesh
 
 E, NU = 1.0e6, 0.3  # Pa, -
 

@@ -7,9 +7,9 @@ import pytest
 from hard_helpers import boundary_of, edges_of, fdm_residual, grid, mesh_of
 
 from compas_pneuform import api
-from compas_pneuform.equilibrium import solve_equilibrium
+from compas_pneuform.fdm.equilibrium import solve_equilibrium
 from compas_pneuform.errors import NoEquilibriumError
-from compas_pneuform.fitting import fit_forcedensities
+from compas_pneuform.fit import fit_forcedensities
 from compas_pneuform.scene import Scene
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")

@@ -9,7 +9,7 @@ from hard_helpers import fdm_residual, grid, mesh_of
 
 from compas_pneuform import api, cli, io
 from compas_pneuform.errors import InputError
-from compas_pneuform.validation import check_mesh, orient_faces
+from compas_pneuform.discrete.checks import check_mesh, orient_faces
 
 P = 50.0  # Pa
 

@@ -13,7 +13,7 @@ Loads (each only computed when non-zero):
   the nodal forces ``p (x1 - x0) x (x2 - x0) / 6`` with their exact non-symmetric stiffness
   (``pressure_model="auto"`` chooses; ``"volume"`` / ``"follower"`` force either).
 * ``area_load`` (N/m^2, e.g. concrete ``thickness * density * 9.81``): along -z per *current*
-  area, as in :func:`compas_pneuform.equilibrium.solve_equilibrium`; its exact stiffness is
+  area, as in :func:`compas_pneuform.fdm.equilibrium.solve_equilibrium`; its exact stiffness is
   non-symmetric (``-q/3 e_z (dA/dx)^T``). Such a load has no potential.
 * ``membrane_density`` (kg/m^3): the membrane's own weight, ``rho g t A0`` per face (rest area,
   i.e. conserved mass), along -z.
@@ -50,12 +50,12 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-from compas_pneuform.errors import ConvergenceError, InputError
-from compas_pneuform import _core
+from ..constants import GRAVITY
+from ..errors import ConvergenceError, InputError
+from .. import _core
 
 __all__ = ["MembraneModel", "MembraneResult", "simulate_membrane"]
 
-GRAVITY = 9.81
 
 
 class MembraneResult(NamedTuple):

@@ -11,9 +11,10 @@ be missed.
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import InputError
+from ..errors import InputError
+from .triangulation import SCHEME, triangulate
 
-__all__ = ["closest_points", "TriangleSurface", "closest_point_triangles"]
+__all__ = ["closest_points", "closest_point_triangles", "deviation", "TargetSurface", "TriangleSurface"]
 
 
 def closest_point_triangles(p, a, b, c, return_region=False):
@@ -190,3 +191,46 @@ def closest_points(points, vertices, triangles):
     array([1., 1.])
     """
     return TriangleSurface(vertices, triangles).closest(points)
+
+
+class TargetSurface(TriangleSurface):
+    """The target surface of a polygon mesh: its :func:`~compas_pneuform.discrete.triangulation.triangulate`
+    (centroid fan) as a :class:`TriangleSurface`. Every deviation the package reports is a distance
+    to this surface (:meth:`distance`).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float
+        Target vertices (m).
+    faces : sequence of sequences of int
+        Target polygons.
+
+    Examples
+    --------
+    >>> s = TargetSurface([[0, 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0]], [[0, 1, 2, 3]])
+    >>> s.distance([[1.0, 1.0, 0.5], [3.0, 1.0, 0.0]]).tolist()
+    [0.5, 1.0]
+    >>> s.scheme
+    'centroid fan'
+    """
+
+    scheme = SCHEME
+
+    def __init__(self, vertices, faces):
+        self.triangulation = triangulate(vertices, faces)
+        super().__init__(self.triangulation.vertices, self.triangulation.triangles)
+
+    def distance(self, points):
+        """Distance of each point (k, 3) to the target surface (k,), m."""
+        return np.asarray(self.closest(points)[1], dtype=float)
+
+
+def deviation(points, vertices, faces):
+    """The deviation of points from a target: their distance to its :class:`TargetSurface` (m).
+
+    Examples
+    --------
+    >>> deviation([[0.5, 0.5, 2.0]], [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2, 3]]).tolist()
+    [2.0]
+    """
+    return TargetSurface(vertices, faces).distance(points)

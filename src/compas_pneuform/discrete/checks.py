@@ -24,8 +24,9 @@ checks; their vertices stay (they are fixed by :func:`compas_pneuform.api.fit`).
 from collections import deque
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = ["AREA_TOL", "DUPLICATE_TOL", "face_quality", "orient_faces", "check_mesh"]
 
@@ -213,8 +214,6 @@ def check_mesh(vertices, faces, *, vertex_keys=None, face_keys=None, source="mes
     used = np.unique(np.concatenate([np.asarray(face) for face in faces]))
     diag = float(np.linalg.norm(x[used].max(axis=0) - x[used].min(axis=0)))
     if len(used) > 1 and diag > 0:
-        from scipy.spatial import cKDTree
-
         pairs = cKDTree(x[used]).query_pairs(duplicate_tol * diag, output_type="ndarray")
         if len(pairs):
             i, j = sorted(used[pairs[0]])

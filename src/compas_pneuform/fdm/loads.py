@@ -19,7 +19,7 @@ per pair of vertices sharing a face. Index patterns are built once per network
 import numpy as np
 from scipy.sparse import csr_matrix
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = ["SparsePattern", "FaceLoads", "face_loads", "face_loads_jacobian"]
 

@@ -1,7 +1,7 @@
 """Force density equilibrium with follower pressure and area loads (SI units: m, N, Pa).
 
 The residual of the free vertices is ``R(x) = C^T Q C x - P(x)`` with ``P`` the point loads plus the
-face loads of :mod:`compas_pneuform.loads`. Without pressure and area load ``P`` is constant and the
+face loads of :mod:`compas_pneuform.fdm.loads`. Without pressure and area load ``P`` is constant and the
 equilibrium is one sparse linear solve (one factorisation of ``D = C_N^T Q C_N``, three right-hand
 sides). With them, Newton's method on ``R`` uses the exact tangent ``K = D (x) I_3 - dP/dx``, a
 backtracking line search and, if a full step fails, continuation in the load factor (pressure and
@@ -22,8 +22,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator, eigs, splu
 
-from .errors import ConvergenceError, InputError, NoEquilibriumError
-from ._core import SparseCholesky
+from ..errors import ConvergenceError, InputError, NoEquilibriumError
+from .._core import SparseCholesky
 from .loads import FaceLoads, SparsePattern
 
 __all__ = ["EquilibriumResult", "FDMData", "solve_equilibrium"]

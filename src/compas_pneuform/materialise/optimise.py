@@ -1,0 +1,372 @@
+"""Optimisers of the materialisation: L-BFGS-B with adjoint gradients (per face, per group) and the
+genetic alternative (scipy's differential evolution). SI units: m, N, Pa."""
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+import scipy.optimize
+import scipy.sparse as sp
+
+from ..errors import InputError, PneuformError
+from .parameters import ParameterVector
+
+__all__ = ["MaterialiseResult", "optimise", "optimise_grouped"]
+
+
+class MaterialiseResult(NamedTuple):
+    """Result of :func:`optimise` / :func:`optimise_grouped`.
+
+    Attributes
+    ----------
+    r : float
+        Rest-shape scale l0 / l.
+    strain : float
+        Uniform deformation ratio c = 1 / r - 1.
+    thickness : ndarray (F,)
+        Thickness per face (m).
+    relative_thickness : ndarray (F,)
+        Thickness per face relative to the standard membrane.
+    pressure : float
+        Inflation pressure (Pa).
+    vertices : ndarray (N, 3)
+        Inflated FEM vertices (the first n are the target's) (m).
+    rest_vertices : ndarray (N, 3)
+        Rest (cutting) shape of the membrane (m).
+    deviation : ndarray (n,)
+        Distance of each target vertex to the target surface (m).
+    max_deviation : float
+        (m)
+    objective : float
+    converged : bool
+        The optimiser met its tolerance (for the genetic algorithm: its population converged).
+    iterations : int
+    nfev : int
+        Objective (FEM equilibrium) evaluations.
+    time_s : float
+    history : list of float
+        Best objective after each iteration.
+    method : str
+    message : str
+    labels : ndarray (F,) or None
+        Group of each face (grouped result only).
+    group_thickness : ndarray (k,) or None
+        Relative thickness of each group (grouped result only).
+    rest_offset : ndarray (N, 3) or None
+        Offset of the rest shape from the scaled target (free rest shape only) (m).
+    """
+
+    r: float
+    strain: float
+    thickness: np.ndarray
+    relative_thickness: np.ndarray
+    pressure: float
+    vertices: np.ndarray
+    rest_vertices: np.ndarray
+    deviation: np.ndarray
+    max_deviation: float
+    objective: float
+    converged: bool
+    iterations: int
+    nfev: int
+    time_s: float
+    history: list
+    method: str
+    message: str
+    labels: np.ndarray = None
+    group_thickness: np.ndarray = None
+    rest_offset: np.ndarray = None
+
+
+def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0, history, method, message,
+            labels=None, groups=None, x0=None, norm=2.0):
+    ev = problem.evaluate(tau, c, p, offset=offset, gradient=False, x0=x0, norm=norm)
+    d = problem.surface_deviation(ev.vertices)
+    r = 1.0 / (1.0 + c)
+    return MaterialiseResult(
+        r=float(r),
+        strain=float(c),
+        thickness=problem.t0 * np.asarray(tau, float),
+        relative_thickness=np.asarray(tau, float),
+        pressure=float(p),
+        vertices=ev.vertices.copy(),
+        rest_vertices=problem.rest_vertices(c, offset),
+        deviation=d,
+        max_deviation=float(d.max()),
+        objective=ev.objective,
+        converged=bool(converged),
+        iterations=int(iterations),
+        nfev=int(nfev),
+        time_s=time.perf_counter() - t0,
+        history=list(history),
+        method=method,
+        message=str(message),
+        labels=labels,
+        group_thickness=groups,
+        rest_offset=None if offset is None else np.asarray(offset, float).copy(),
+    )
+
+
+def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
+            maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0,
+            rest_bound=3.0, norm=2.0, rest_limit=None):
+    t_start = time.perf_counter()
+    fun = ParameterVector(problem, M, strain0, pressure0, fix_pressure, free_rest, norm)
+    lo, hi = bounds
+    c_lo, c_hi = strain_bounds
+    z0 = [np.clip(z_tau0, lo, hi), [1.0]]
+    bnds = [(lo, hi)] * M.shape[1] + [(c_lo / strain0, c_hi / strain0)]
+    if not fun.fix_p:
+        p_lo, p_hi = (0.25 * pressure0, 4.0 * pressure0) if pressure_bounds is None else pressure_bounds
+        z0.append([1.0])
+        bnds.append((p_lo / pressure0, p_hi / pressure0))
+    if free_rest:
+        off = np.zeros(3 * len(problem.target)) if offset0 is None else np.asarray(offset0, float).ravel()
+        # each rest coordinate moves at most rest_bound * c0 * h: neighbouring rest lengths then
+        # change by less than the prestrain, so no region of the membrane turns slack
+        b = (rest_bound * strain0 * problem.h if rest_limit is None else float(rest_limit)) / fun.offset_scale
+        z0.append(np.clip(off / fun.offset_scale, -b, b))
+        bnds += [(-b, b)] * len(off)
+    z0 = np.concatenate(z0)
+
+    def cb(intermediate_result):
+        fun.history.append(fun.best[0])
+        if callback is not None:
+            callback(len(fun.history), fun.best[0])
+        if fun.best_dev <= deviation_tol:
+            raise StopIteration
+
+    # L-BFGS-B can stall where the FEM has no equilibrium along a line search; then it is restarted
+    # (fresh curvature memory) from the best point, while that still pays (> 0.1 % per restart)
+    remaining, start = int(maxiter), z0
+    for _ in range(5):
+        before = fun.best[0]
+        opt = scipy.optimize.minimize(
+            fun, start, jac=True, method="L-BFGS-B", bounds=bnds, callback=cb,
+            options={"maxiter": max(remaining, 1), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
+        )
+        remaining -= max(int(opt.nit), 1)
+        if fun.best_dev <= deviation_tol or remaining <= 0 or opt.status == 1 or fun.best[1] is None:
+            break
+        if not fun.best[0] < (1.0 - 1e-3) * before:
+            break
+        start = fun.best[1]
+    z = fun.best[1] if fun.best[1] is not None else opt.x
+    tau, c, p, offset = fun.split(z)
+    reached = fun.best_dev <= deviation_tol
+    return _result(
+        problem, tau, c, p, offset=offset, converged=bool(opt.success or reached), iterations=len(fun.history),
+        nfev=fun.nfev, t0=t_start, history=fun.history, method=method,
+        message="max deviation {:.3g} m <= deviation_tol".format(fun.best_dev) if reached else opt.message,
+        labels=labels,
+        groups=None if labels is None else np.asarray(z[: M.shape[1]], float), x0=fun.best_x, norm=norm,
+    )
+
+
+def _plan_basis(problem):
+    """Smooth multiplicative basis over the plan of the face centroids: 1, x, y, x^2, xy, y^2."""
+    C = np.array([problem.tri.vertices[f].mean(axis=0) for f in problem.faces])[:, :2]
+    lo, hi = C.min(axis=0), C.max(axis=0)
+    u = 2.0 * (C - lo) / np.where(hi > lo, hi - lo, 1.0) - 1.0
+    x, y = u[:, 0], u[:, 1]
+    return np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+
+
+def _ga(problem, tau0, strain0, pressure0, *, bounds, fix_pressure, maxiter, tol, seed, popsize, callback):
+    """Differential evolution over tau = clip(tau0 * exp(B a)), c / c0 and p / p0."""
+    t_start = time.perf_counter()
+    B = _plan_basis(problem)
+    lo, hi = bounds
+    fix_p = fix_pressure or pressure0 == 0.0
+    nb = B.shape[1]
+    history = []
+    state = {"nfev": 0, "best": (np.inf, None), "x": None}
+
+    def split(z):
+        tau = np.clip(tau0 * np.exp(B @ z[:nb]), lo, hi)
+        c = strain0 * z[nb]
+        p = pressure0 if fix_p else pressure0 * z[nb + 1]
+        return tau, c, p
+
+    def fun(z):
+        state["nfev"] += 1
+        tau, c, p = split(z)
+        try:
+            ev = problem.evaluate(tau, c, p, gradient=False)
+        except PneuformError:
+            return 1e30
+        if ev.objective < state["best"][0]:
+            state["best"] = (ev.objective, np.array(z))
+            state["x"] = ev.vertices.copy()
+        return ev.objective
+
+    def cb(xk, convergence=None):
+        history.append(state["best"][0])
+        if callback is not None:
+            callback(len(history), state["best"][0])
+
+    bnds = [(-1.0, 1.0)] * nb + [(0.3, 3.0)] + ([] if fix_p else [(0.5, 2.0)])
+    x0 = np.r_[np.zeros(nb), 1.0, [] if fix_p else [1.0]]
+    opt = scipy.optimize.differential_evolution(
+        fun, bnds, x0=x0, maxiter=int(maxiter), popsize=int(popsize), tol=tol, seed=seed, polish=False,
+        callback=cb, init="sobol",
+    )
+    z = state["best"][1] if state["best"][1] is not None else opt.x
+    tau, c, p = split(z)
+    return _result(problem, tau, c, p, converged=opt.success, iterations=opt.nit, nfev=state["nfev"],
+                   t0=t_start, history=history, method="ga", message=opt.message, x0=state["x"])
+
+
+def optimise(
+    problem,
+    *,
+    thickness0,
+    strain0,
+    pressure0,
+    bounds=(0.12, 1.2),
+    method="adjoint",
+    optimise_pressure=True,
+    maxiter=200,
+    tol=1e-9,
+    strain_bounds=(0.002, 0.25),
+    pressure_bounds=None,
+    seed=0,
+    popsize=10,
+    free_rest=False,
+    rest_bound=3.0,
+    rest_limit=None,
+    deviation_tol=0.0,
+    norm=2.0,
+    offset0=None,
+    callback=None,
+):
+    """Optimise the relative thickness per face, the rest scale r and the pressure p (eq 18).
+
+    Parameters
+    ----------
+    problem : MaterialiseProblem
+    thickness0 : array_like (F,)
+        Start relative thickness (e.g. from :func:`initial_materialisation`).
+    strain0 : float
+        Start uniform strain c (r = 1 / (1 + c)).
+    pressure0 : float
+        Start pressure (Pa); 0 means no pressure (not optimised).
+    bounds : (float, float)
+        Bounds of the relative thickness.
+    method : {"adjoint", "ga"}
+        ``"adjoint"``: L-BFGS-B with adjoint gradients over every face thickness, the strain c
+        within ``strain_bounds`` and the pressure within ``pressure_bounds`` (Pa; default
+        0.25 to 4 times ``pressure0``).
+        ``"ga"``: scipy's differential evolution (``maxiter`` generations of ``popsize`` x
+        dimension members, ``seed``) over a reduced parametrisation: tau = clip(tau0 exp(B a))
+        with B the six quadratic polynomials over the plan (a in [-1, 1]^6), c / c0 in [0.3, 3]
+        and p / p0 in [0.5, 2]. Per-face variables are out of reach of a genetic algorithm.
+    optimise_pressure : bool
+        Keep the pressure fixed at ``pressure0`` when False.
+    free_rest : bool
+        Beyond the paper (adjoint only): also move every rest vertex (3N more variables, the
+        gradient comes from the same adjoint solve), regularised by ``problem.rest_smoothing``.
+        False keeps the paper's rest shape, the target scaled by r.
+    rest_bound : float
+        With ``free_rest``: each rest coordinate moves at most ``rest_bound * strain0 * h`` (h the
+        mean edge length), so that no part of the membrane is cut so long that it turns slack.
+    rest_limit : float, optional
+        With ``free_rest``: the bound of each rest coordinate's offset in m, replacing
+        ``rest_bound * strain0 * h``. A sequence of stages should share one limit (the pipeline
+        takes it from the initial strain): a stage started with a smaller ``strain0`` would
+        otherwise clip the offsets it starts from.
+    maxiter : int
+        Iterations (L-BFGS-B) or generations (GA).
+    tol : float
+        Relative objective tolerance (L-BFGS-B ``ftol`` on the objective scaled to 1 at the start;
+        GA population ``tol``).
+    deviation_tol : float
+        Adjoint only: stop (converged) as soon as the max deviation is at most this (m).
+    norm : float
+        Adjoint only: exponent P of the power mean in the data term (see
+        :meth:`MaterialiseProblem.evaluate`): 2 = eq 18's sum of squares, 8-16 a smooth
+        approximation of the squared maximum deviation.
+    offset0 : array_like (N, 3), optional
+        With ``free_rest``: start rest offset (m).
+    callback : callable(iteration, best objective), optional
+
+    Returns
+    -------
+    MaterialiseResult
+    """
+    tau0 = np.asarray(thickness0, dtype=float).ravel()
+    if len(tau0) != len(problem.faces):
+        raise InputError(f"materialise: {len(tau0)} thickness values for {len(problem.faces)} faces")
+    if method == "adjoint":
+        M = sp.identity(len(tau0), format="csr")
+        return _lbfgsb(problem, M, tau0, strain0, pressure0, bounds=bounds, strain_bounds=strain_bounds,
+                       pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
+                       tol=tol, callback=callback, method="adjoint-free-rest" if free_rest else "adjoint",
+                       free_rest=free_rest, deviation_tol=deviation_tol, rest_bound=rest_bound, norm=norm,
+                       rest_limit=rest_limit,
+                       offset0=offset0)
+    if method == "ga":
+        return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
+                   fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,
+                   popsize=popsize, callback=callback)
+    raise InputError(f"materialise: method must be 'adjoint' or 'ga', got {method!r}")
+
+
+def optimise_grouped(
+    problem,
+    labels,
+    *,
+    group_thickness0,
+    strain0,
+    pressure0,
+    bounds=(0.12, 1.2),
+    optimise_pressure=True,
+    maxiter=200,
+    tol=1e-9,
+    strain_bounds=(0.002, 0.25),
+    pressure_bounds=None,
+    offset0=None,
+    free_rest=False,
+    rest_bound=3.0,
+    rest_limit=None,
+    deviation_tol=0.0,
+    norm=2.0,
+    callback=None,
+):
+    """Re-optimise k group thicknesses, r and p with the face-to-group assignment fixed.
+
+    Same objective and adjoint gradient as :func:`optimise`, chained through tau = G g with G the
+    (F, k) assignment matrix. The smoothing term is kept as it is (with a fixed assignment it only
+    weighs the contrast between neighbouring groups).
+
+    Parameters
+    ----------
+    problem : MaterialiseProblem
+    labels : array_like of int (F,)
+        Group of each face, 0..k-1.
+    group_thickness0 : array_like (k,)
+        Start relative thickness of each group.
+    strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest,
+    rest_bound, rest_limit, deviation_tol, norm, callback
+        As in :func:`optimise`.
+    offset0 : array_like (N, 3), optional
+        Start rest offset (m) with ``free_rest`` (e.g. the ungrouped result's ``rest_offset``).
+
+    Returns
+    -------
+    MaterialiseResult
+        With ``labels`` and ``group_thickness`` (relative) set.
+    """
+    labels = np.asarray(labels, dtype=int).ravel()
+    g0 = np.asarray(group_thickness0, dtype=float).ravel()
+    if len(labels) != len(problem.faces):
+        raise InputError(f"materialise: {len(labels)} labels for {len(problem.faces)} faces")
+    if labels.min() < 0 or labels.max() >= len(g0):
+        raise InputError(f"materialise: labels must lie in 0..{len(g0) - 1}")
+    F = len(labels)
+    M = sp.csr_matrix((np.ones(F), (np.arange(F), labels)), shape=(F, len(g0)))
+    return _lbfgsb(problem, M, g0, strain0, pressure0, bounds=bounds, strain_bounds=strain_bounds,
+                   pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
+                   tol=tol, callback=callback, method="adjoint-grouped" + ("-free-rest" if free_rest else ""),
+                   labels=labels, free_rest=free_rest, offset0=offset0, deviation_tol=deviation_tol,
+                   rest_bound=rest_bound, norm=norm, rest_limit=rest_limit)

@@ -1,0 +1,78 @@
+"""The optimisation vector of a materialisation and its map to the model parameters.
+
+z = [z_tau (tau = M z_tau: per face, or per group), c / c0, (p / p0), (offset / h)]: thickness,
+rest strain c (r = 1 / (1 + c)), pressure (Pa) and rest-vertex offsets (m), scaled to order one.
+"""
+
+import numpy as np
+
+from ..errors import PneuformError
+
+__all__ = ["ParameterVector"]
+
+
+class ParameterVector:
+    """L-BFGS-B over z = [z_tau (tau = M z_tau), c / c0, (p / p0), (offset / h)] with failure handling."""
+
+    def __init__(self, problem, M, strain0, pressure0, fix_pressure, free_rest, norm=2.0):
+        self.pb, self.M = problem, M
+        self.norm = float(norm)
+        self.c0, self.p0 = float(strain0), float(pressure0)
+        self.fix_p = fix_pressure or pressure0 == 0.0
+        self.free_rest = bool(free_rest)
+        self.nt = M.shape[1]
+        self.nz = self.nt + 1 + (0 if self.fix_p else 1)
+        self.offset_scale = problem.h  # rest offsets in units of the mean edge length  # rest offsets are a few percent of an edge
+        self.nfail = 0
+        self.f_scale = None
+        self.last = None  # (f, g) of the last successful evaluation
+        self.nfev = 0
+        self.history = []
+        self.best = (np.inf, None)
+        self.best_x = None
+        self.best_dev = np.inf
+        self.last_f = np.inf
+
+    def split(self, z):
+        tau = self.M @ z[: self.nt]
+        c = self.c0 * z[self.nt]
+        p = self.p0 if self.fix_p else self.p0 * z[self.nt + 1]
+        offset = z[self.nz :].reshape(-1, 3) * self.offset_scale if self.free_rest else None
+        return tau, c, p, offset
+
+    def __call__(self, z):
+        self.nfev += 1
+        tau, c, p, offset = self.split(z)
+        if self.best_x is not None and self.last_f > 2.0 * self.best[0]:
+            # warm start from the best equilibrium so far when the last trial was much worse: it may
+            # sit on another branch (SVK membranes have several equilibria where in compression)
+            self.pb.warm_start(self.best_x, self.best_params)
+        try:
+            ev = self.pb.evaluate(tau, c, p, offset=offset, norm=self.norm)
+        except PneuformError:
+            self.nfail += 1
+            if self.last is None:
+                raise
+            # no equilibrium here: answer with a steep quadratic about the last good point, so that
+            # the line search backtracks towards it with consistent values and slopes
+            f0, g0, z0 = self.last
+            dz = np.asarray(z, dtype=float) - z0
+            mu = 10.0 * max(abs(f0), 1.0) / max(float(dz @ dz), 1e-300)
+            return f0 + float(g0 @ dz) + mu * float(dz @ dz), g0 + 2.0 * mu * dz
+        if self.f_scale is None:
+            self.f_scale = 1.0 / max(ev.objective, 1e-300)
+        g = [self.M.T @ ev.grad_thickness, [ev.grad_strain * self.c0]]
+        if not self.fix_p:
+            g.append([ev.grad_pressure * self.p0])
+        if self.free_rest:
+            g.append(ev.grad_rest.ravel() * self.offset_scale)
+        g = np.concatenate(g) * self.f_scale
+        f = ev.objective * self.f_scale
+        self.last = (f, g, np.array(z, dtype=float))
+        self.last_f = ev.objective
+        if ev.objective < self.best[0]:
+            self.best = (ev.objective, np.array(z))
+            self.best_x = ev.vertices.copy()
+            self.best_params = self.pb.state[1]
+            self.best_dev = float(ev.deviation.max())
+        return f, g

@@ -1,0 +1,384 @@
+"""The materialisation problem (paper eq 18): FEM equilibrium, objective and adjoint gradients.
+
+With X(tau, r, p) the FEM equilibrium (St. Venant-Kirchhoff, follower pressure p, concrete
+weight) the objective is
+
+    f = sum_i ||X_i - S_i||^2 / h^2  +  w ||L tau||^2
+
+with S_i the closest point of the target surface to X_i (``objective="surface"``) or the target
+vertex itself (``objective="vertex"``), h the mean edge length of the target (so that f is
+dimensionless), L the combinatorial face Laplacian (faces sharing an edge) and w the smoothing
+weight (scene setting ``"smoothing"``). The default optimiser is L-BFGS-B with exact **adjoint**
+gradients: per evaluation one Newton equilibrium (warm-started from the previous one) and one
+adjoint solve K^T lambda = df/dX with the factor of the converged tangent, then
+df/dtheta = -lambda . dR/dtheta for theta = thickness, rest shape (through r) and pressure.
+The genetic option (``method="ga"``) is scipy's differential evolution over a reduced
+parametrisation (see :func:`optimise`).
+
+The acceptance measure of a materialisation is the *maximum* deviation, while eq 18 sums squares.
+With ``norm`` P > 2 the data term becomes ``n M_P(d / h)^2``, M_P the power mean of exponent P of
+the distances d of the n free target vertices: a smooth approximation of ``n max(d / h)^2`` from
+below (P = 2 is eq 18 exactly), with the same adjoint machinery: the adjoint right-hand side
+``2 (X_i - S_i) / h^2`` of eq 18 is weighted per vertex by ``s^(2/P - 1) v_i^(P-2)``, with
+``v_i = d_i / max d`` and ``s`` the mean of ``v^P``.
+
+Concrete load
+-------------
+The wet concrete is sprayed onto the membrane in the shape of the target: by default
+(``concrete="dead"``) it is a fixed mass, its weight ``q A`` (q in N/m^2, A the area of the target
+surface) lumped onto the FEM vertices (a third of each triangle's target area per corner) as fixed
+nodal forces along -z. Gravity on a fixed mass is a dead, conservative load: no load stiffness, so
+with the rim fixed the FEM tangent stays symmetric and is factorised by LDL^T (about twice as fast
+per evaluation as the LU of the non-symmetric tangent of a load per current area, measured on the
+creased vault). ``concrete="current"`` keeps the load per current area of the inflated membrane
+(the FEM's ``area_load``). The two differ by the change of area between target and inflated
+membrane, which the optimisation drives towards zero anyway.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..discrete.surface import TargetSurface
+from ..discrete.triangulation import face_areas, face_edges, face_laplacian, vertex_laplacian
+from ..errors import ConvergenceError, InputError, PneuformError
+from ..fem.membrane import MembraneModel
+from .initial import scaled_rest
+
+__all__ = ["Evaluation", "MaterialiseProblem", "power_mean_squared"]
+
+
+class Evaluation(NamedTuple):
+    """One evaluation of :meth:`MaterialiseProblem.evaluate`.
+
+    Attributes
+    ----------
+    objective : float
+        f (dimensionless, see the module docstring).
+    grad_thickness : ndarray (F,) or None
+        df / d tau (relative thickness per face).
+    grad_strain : float or None
+        df / dc, with r = 1 / (1 + c).
+    grad_pressure : float or None
+        df / dp (1/Pa).
+    vertices : ndarray (N, 3)
+        Equilibrium of the FEM vertices (m).
+    deviation : ndarray (n,)
+        Distance of each target vertex to the target surface (or its target position) (m).
+    fem : MembraneResult
+    """
+
+    objective: float
+    grad_thickness: np.ndarray
+    grad_strain: float
+    grad_pressure: float
+    vertices: np.ndarray
+    deviation: np.ndarray
+    fem: object
+    grad_rest: np.ndarray = None
+
+
+def power_mean_squared(u, P):
+    """``n M_P(u)^2`` of non-negative u (n values) and the weights w with d/du_i = 2 w_i u_i.
+
+    M_P(u) = (sum u_i^P / n)^(1/P) is the power mean: for P = 2 the value is the sum of squares,
+    for growing P it tends to n max(u)^2 from below (M_2 <= M_P <= max u). Evaluated relative to
+    max u, so that large P neither overflows nor underflows.
+
+    Examples
+    --------
+    >>> v, w = power_mean_squared(np.array([3.0, 4.0]), 2.0)
+    >>> float(v), w.tolist()
+    (25.0, [1.0, 1.0])
+    >>> v, w = power_mean_squared(np.array([1.0, 3.0]), 8.0)
+    >>> bool(np.isclose(v, 2 * ((1 + 3**8) / 2) ** 0.25)), bool(0.8 * 2 * 3.0**2 < v < 2 * 3.0**2)
+    (True, True)
+    """
+    P = float(P)
+    if P == 2.0:
+        return float(u @ u), np.ones_like(u)
+    if P < 2.0:
+        raise InputError(f"materialise: the norm exponent must be >= 2, got {P}")
+    m = float(u.max()) if u.size else 0.0
+    if m == 0.0:
+        return 0.0, np.zeros_like(u)
+    v = u / m
+    s = float(np.mean(v**P))
+    # d(n m^2 s^(2/P)) / du_i = 2 s^(2/P - 1) v_i^(P-1) m  =  2 [s^(2/P - 1) v_i^(P-2)] u_i
+    return len(u) * m * m * s ** (2.0 / P), s ** (2.0 / P - 1.0) * v ** (P - 2.0)
+
+
+class MaterialiseProblem:
+    """The membrane materialisation problem of one target (eq 18), with adjoint gradients.
+
+    The FEM model (:class:`compas_pneuform.fem.membrane.MembraneModel`) is built once; every
+    evaluation rescales its rest shape (keeping the symbolic factorisation) and warm-starts Newton
+    from the previous equilibrium.
+
+    Parameters
+    ----------
+    target_vertices : array_like (n, 3)
+        Target vertices (m).
+    faces : sequence of sequences of int
+        Loaded faces (oriented outward).
+    fixed : array_like of int
+        Supported vertices; held at their target positions.
+    E, nu : float
+        Young's modulus (Pa) and Poisson's ratio of the standard membrane.
+    thickness : float
+        Thickness t0 of the standard membrane (m).
+    area_load : float
+        Concrete weight per area, N/m^2 acting in -z (0: not simulated).
+    concrete : {"dead", "current"}
+        How the concrete weight is applied. ``"dead"`` (default): the wet concrete is a fixed mass
+        sprayed onto the target surface, ``area_load`` times the target area lumped onto the
+        vertices (a third of each FEM triangle's target area to each corner) as fixed nodal forces
+        along -z: a conservative load with no stiffness of its own, so with a fixed rim the tangent
+        stays symmetric (one sparse Cholesky per Newton step). ``"current"``: ``area_load`` per
+        *current* area of the inflated membrane (the FEM's ``area_load``; non-symmetric tangent,
+        GMRES preconditioned by the Cholesky factor of its symmetric part). The two differ by the
+        area change between target and inflated membrane, which the optimisation drives to zero.
+    membrane_density : float
+        Density of the membrane (kg/m^3) for its own weight (0: not simulated).
+    centre : array_like (3,), optional
+        Scaling centre of the rest shape; default the centroid of the supports.
+    smoothing : float
+        Weight w of the thickness Laplacian term.
+    rest_smoothing : float
+        Weight of the vertex-Laplacian term of a free rest shape (only used with an offset).
+    objective : {"surface", "vertex"}
+        Distance to the closest point of the target surface, or to the target vertex.
+    tol : float
+        Newton tolerance of the FEM (N).
+    """
+
+    def __init__(
+        self,
+        *,
+        target_vertices,
+        faces,
+        fixed,
+        E,
+        nu,
+        thickness,
+        area_load=0.0,
+        concrete="dead",
+        membrane_density=0.0,
+        centre=None,
+        smoothing=1e-3,
+        rest_smoothing=1e-2,
+        objective="surface",
+        tol=1e-9,
+    ):
+        if objective not in ("surface", "vertex"):
+            raise InputError(f"materialise: objective must be 'surface' or 'vertex', got {objective!r}")
+        if concrete not in ("dead", "current"):
+            raise InputError(f"materialise: concrete must be 'dead' or 'current', got {concrete!r}")
+        self.surface = TargetSurface(target_vertices, faces)  # the target surface of every deviation
+        self.tri = self.surface.triangulation
+        self.faces = [list(map(int, f)) for f in faces]
+        self.fixed = np.unique(np.asarray(fixed, dtype=int).ravel())
+        n = self.tri.n_target
+        if self.fixed.size == 0:
+            raise InputError("materialise: no supports (fixed vertices)")
+        if self.fixed.min() < 0 or self.fixed.max() >= n:
+            raise InputError(f"materialise: a support index is outside 0..{n - 1}")
+        self.n = n
+        self.E, self.nu, self.t0 = float(E), float(nu), float(thickness)
+        self.area_load = float(area_load)
+        self.concrete = concrete
+        self.membrane_density = float(membrane_density)
+        self.smoothing = float(smoothing)
+        self.rest_smoothing = float(rest_smoothing)
+        self.objective_kind = objective
+        self.tol = float(tol)
+        self.target = self.tri.vertices  # (N, 3) target incl. centroids
+        T, F = len(self.tri.triangles), len(self.faces)
+        self.P = sp.csr_matrix((np.ones(T), (np.arange(T), self.tri.face)), shape=(T, F))
+        self.L = face_laplacian(self.faces)
+        self.Lv = vertex_laplacian(self.tri.triangles, len(self.target))
+        self.area = face_areas(self.tri.vertices[:n], self.faces)
+        e, _, _ = face_edges(self.faces)
+        self.h = float(np.linalg.norm(self.target[e[:, 1]] - self.target[e[:, 0]], axis=1).mean())
+        self.centre = self.target[self.fixed].mean(axis=0) if centre is None else np.asarray(centre, float)
+        self.d_rest_dr = (self.target - self.centre).ravel()
+        self.measured = np.ones(n, dtype=bool)
+        self.measured[self.fixed] = False
+        self.model = MembraneModel(
+            rest_vertices=self.target, triangles=self.tri.triangles, fixed=self.fixed, E=self.E, nu=self.nu
+        )
+        self.point_loads = None
+        if self.area_load and concrete == "dead":
+            X = self.target[self.tri.triangles]
+            a = 0.5 * np.linalg.norm(np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]), axis=1)
+            lumped = np.bincount(self.tri.triangles.ravel(), weights=np.repeat(a / 3.0, 3), minlength=len(self.target))
+            self.point_loads = np.zeros_like(self.target)
+            self.point_loads[:, 2] = -self.area_load * lumped  # N
+        self._x = self.target.copy()
+        self._params = None  # parameters of the equilibrium self._x
+        self.nsolves = 0
+
+    # -- warm start ---------------------------------------------------------------------------
+
+    @property
+    def state(self):
+        """The warm start: (vertices (N, 3) m, the parameters they are the equilibrium of, or None)."""
+        return self._x, self._params
+
+    def warm_start(self, x, params):
+        """Start the next equilibrium from ``x`` ((N, 3) m), the equilibrium of ``params``."""
+        self._x, self._params = x, params
+
+    # -- pieces -------------------------------------------------------------------------------
+
+    def loads(self, tau, pressure):
+        """Keyword loads of the FEM for relative thickness ``tau`` (F,) and pressure (Pa)."""
+        kw = {"thickness": self.t0 * np.asarray(tau, dtype=float)[self.tri.face]}
+        if pressure:
+            kw["pressure"] = float(pressure)
+        if self.point_loads is not None:
+            kw["point_loads"] = self.point_loads
+        elif self.area_load:
+            kw["area_load"] = self.area_load
+        if self.membrane_density:
+            kw["membrane_density"] = self.membrane_density
+        return kw
+
+    def rest_vertices(self, strain, offset=None):
+        """Rest shape for the uniform strain c: the target scaled by r = 1 / (1 + c) (m), plus an
+        optional per-vertex ``offset`` (N, 3) (m) when the rest shape is free."""
+        rest = scaled_rest(self.target, self.centre, 1.0 / (1.0 + strain))
+        return rest if offset is None else rest + np.asarray(offset, dtype=float).reshape(rest.shape)
+
+    def equilibrium(self, tau, strain, pressure, *, offset=None, x0=None):
+        """FEM equilibrium for (tau, c, p[, offset]), warm-started from the previous one.
+
+        Newton starts from the previous equilibrium (or ``x0``). If it fails, the parameters are
+        moved from those of the previous equilibrium to the new ones in adaptive steps (parameter
+        continuation, each step warm-started), and as a last resort the FEM starts from the target
+        with its own load stepping. Raises a :class:`~compas_pneuform.errors.PneuformError` when
+        all of that fails.
+        """
+        tau = np.asarray(tau, dtype=float)
+        new = (tau, float(strain), float(pressure), None if offset is None else np.asarray(offset, float))
+        fixed_positions = self.target[self.fixed]
+
+        def attempt(params, start, stepping):
+            t, c, p, o = params
+            self.model.set_rest_vertices(self.rest_vertices(c, o))
+            return self.model.solve(x0=start, fixed_positions=fixed_positions, tol=self.tol, maxiter=50 if stepping else 20,
+                                    load_stepping=stepping, raise_on_failure=True, **self.loads(t, p))
+
+        res = None
+        try:
+            res = attempt(new, self._x if x0 is None else x0, False)
+        except PneuformError:
+            old = self._params if x0 is None else None
+            if old is not None and (old[3] is None) == (new[3] is None):
+                res = self._continuation(attempt, old, new)
+                if res is None:  # the path from a known equilibrium failed: a cold start will not do better
+                    raise ConvergenceError("materialise: no equilibrium reached by parameter continuation")
+            if res is None:
+                res = attempt(new, self.target, True)
+        self.nsolves += 1
+        self._x = np.array(res.vertices, dtype=float)
+        self._params = new
+        return res
+
+    def _continuation(self, attempt, old, new, min_step=1.0 / 16):
+        """Walk the parameters from ``old`` (solved, state self._x) to ``new``; None on failure."""
+
+        def mix(s):
+            return tuple(None if a is None else (1 - s) * np.asarray(a) + s * np.asarray(b) for a, b in zip(old, new))
+
+        x, s, h = self._x.copy(), 0.0, 0.5
+        while s < 1.0:
+            s_try = min(1.0, s + h)
+            try:
+                res = attempt(mix(s_try), x, False)
+            except PneuformError:
+                h /= 2.0
+                if h < min_step:
+                    self.model.set_rest_vertices(self.rest_vertices(old[1], old[3]))
+                    return None
+                continue
+            x, s, h = np.array(res.vertices, dtype=float), s_try, min(2.0 * h, 1.0)
+        return res
+
+    def deviation(self, X):
+        """Closest targets S (n, 3) and distances (n,) of the target vertices of state X (m)."""
+        P = np.asarray(X, dtype=float)[: self.n]
+        if self.objective_kind == "vertex":
+            S = self.target[: self.n].copy()
+        else:
+            S = np.asarray(self.surface.closest(P)[0], dtype=float)
+        S[self.fixed] = P[self.fixed]
+        return S, np.linalg.norm(P - S, axis=1)
+
+    def surface_deviation(self, X):
+        """Distance of the target vertices of state X to the target surface (m)."""
+        return self.distance_all(np.asarray(X)[: self.n])
+
+    def distance_all(self, X):
+        """Distance of every given point (e.g. all FEM vertices) to the target surface (m)."""
+        return self.surface.distance(np.asarray(X, float))
+
+    # -- objective ----------------------------------------------------------------------------
+
+    def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None, norm=2.0):
+        """Objective of eq 18 and, with ``gradient``, its adjoint gradient.
+
+        The data term is ``n M_P(d / h)^2`` with M_P the power mean of exponent P = ``norm`` of
+        the distances d of the n free target vertices: P = 2 is eq 18's sum of squares; a larger
+        P (8-16) is a smooth approximation of ``n max(d / h)^2``, the squared *maximum* distance,
+        from below (``M_2 <= M_P <= max``), so the smoothing weight keeps its meaning.
+
+        Parameters
+        ----------
+        tau : array_like (F,)
+            Relative thickness per face.
+        strain : float
+            Uniform deformation ratio c (rest scale r = 1 / (1 + c)).
+        pressure : float
+            Inflation pressure (Pa).
+        offset : array_like (N, 3), optional
+            Free rest shape: offset of each rest vertex from the scaled target (m); adds the
+            term ``rest_smoothing * ||Lv offset / h||^2`` (Lv the vertex Laplacian of the FEM mesh).
+
+        x0 : array_like (N, 3), optional
+            Newton start (default: the previous equilibrium).
+        norm : float
+            Exponent P >= 2 of the data term (see above).
+
+        Returns
+        -------
+        Evaluation
+            With ``grad_rest`` (N, 3) = df / d offset when ``offset`` is given.
+        """
+        tau = np.asarray(tau, dtype=float)
+        res = self.equilibrium(tau, strain, pressure, offset=offset, x0=x0)
+        X = self._x
+        S, d = self.deviation(X)
+        diff = X[: self.n] - S
+        Lt = self.L @ tau
+        data, wdata = power_mean_squared(d[self.measured] / self.h, norm)
+        f = float(data + self.smoothing * (Lt @ Lt))
+        if offset is not None:
+            Lo = self.Lv @ (np.asarray(offset, dtype=float).reshape(-1, 3) / self.h)
+            f += self.rest_smoothing * float(np.sum(Lo**2))
+        if not gradient:
+            return Evaluation(f, None, None, None, X, d, res)
+        rhs = np.zeros_like(X)
+        rhs[: self.n][self.measured] = (2.0 / self.h**2) * wdata[:, None] * diff[self.measured]
+        lam = np.asarray(self.model.adjoint(rhs), dtype=float).ravel()
+        sens = self.model.sensitivities(X, **self.loads(tau, pressure))
+        g_tau = -self.t0 * (self.P.T @ (sens["thickness"].T @ lam)) + 2.0 * self.smoothing * (self.L.T @ Lt)
+        r = 1.0 / (1.0 + strain)
+        g_strain = -float(lam @ (sens["rest_vertices"] @ self.d_rest_dr)) * (-(r**2))
+        g_p = -float(lam @ np.asarray(sens["pressure"]).ravel()) if pressure else 0.0
+        g_rest = None
+        if offset is not None:
+            g_rest = -(sens["rest_vertices"].T @ lam).reshape(-1, 3)
+            g_rest = g_rest + 2.0 * self.rest_smoothing / self.h * (self.Lv.T @ Lo)
+        return Evaluation(f, np.asarray(g_tau).ravel(), g_strain, g_p, X, d, res, g_rest)

@@ -1,0 +1,261 @@
+"""The stages of a scene, computed without any file: fit, simulate, and the pipeline fit ->
+materialise -> group. SI units throughout.
+
+Only the effects a scene lists are passed to the numerics; the others are passed as 0 / None and
+are not computed.
+"""
+
+import os
+import time
+
+import numpy as np
+
+from ..constants import GRAVITY
+from ..constants import STANDARD_MEMBRANE
+from ..discrete.arrays import mesh_arrays
+from ..discrete.arrays import span
+from ..discrete.checks import check_pressure_side
+from ..discrete.checks import face_quality
+from ..discrete.surface import TargetSurface
+from ..discrete.triangulation import triangulate
+from ..errors import ConvergenceError
+from ..errors import SceneError
+from ..fem.membrane import simulate_membrane
+from ..fit import fit_forcedensities
+from ..materialise import MaterialiseProblem
+from ..materialise import cable_net
+from ..materialise import initial_materialisation
+from ..materialise import optimise
+from ..scene import Scene
+from .continuation import exponents
+from .continuation import ladder
+from .grouped import group_stage
+from .settings import FitSettings
+from .settings import MaterialiseSettings
+from .settings import SimulateSettings
+from .stages import FitStage
+from .stages import MaterialiseStage
+from .stages import PipelineResult
+from .stages import SimulateStage
+
+__all__ = ["as_scene", "fit_stage", "simulate_stage", "materialise_stage", "run_pipeline", "Reporter"]
+
+#: Below this triangle quality (2 area / longest edge^2) a failed FEM solve names the worst sliver.
+SLIVER_HINT = 1e-2
+
+
+def as_scene(scene):
+    """A :class:`~compas_pneuform.scene.Scene` from a Scene, the path of a scene file or a scene dict."""
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, (str, os.PathLike)):
+        return Scene.from_json(os.fspath(scene))
+    if isinstance(scene, dict):
+        return Scene.from_dict(scene)
+    raise SceneError("scene: expected a Scene, a scene dict or the path of a scene JSON file, got {}".format(
+        type(scene).__name__))
+
+
+def one_line(error):
+    """An error message on one line (its type name if it has none)."""
+    return " ".join(str(error).split()) or type(error).__name__
+
+
+class Reporter:
+    """Progress of the stages: ``progress`` False (silent), True (one printed line per step) or a
+    callable ``progress(stage, message)`` (e.g. a job's progress record)."""
+
+    def __init__(self, progress):
+        self.progress = progress
+
+    @property
+    def bar(self):
+        return self.progress is True
+
+    def __call__(self, stage, message):
+        if callable(self.progress):
+            self.progress(stage, message)
+        elif self.progress:
+            print("pneuform run: " + message, flush=True)
+
+
+def area_load(scene):
+    """Concrete weight plus, if named, the membrane's own weight (N/m^2, acting in -z)."""
+    load = scene.area_load
+    if scene.effect("self_weight"):
+        t = (scene.material or {}).get("thickness")
+        if t is None:
+            raise SceneError("material.thickness: needed for the self_weight effect of the fit")
+        load += scene.membrane_density * t * GRAVITY
+    return load
+
+
+def fit_stage(scene, *, progress=False):
+    """Best-fit force densities so that the inflated, loaded network matches the scene's target.
+
+    See :func:`compas_pneuform.api.fit`. Returns a :class:`~compas_pneuform.workflow.stages.FitStage`.
+    """
+    start = time.perf_counter()
+    scene = as_scene(scene)
+    target = scene.target
+    if target is None:
+        raise SceneError("target: the scene has no target")
+    keys, vertices, edges, faces = mesh_arrays(target)
+    index = {key: i for i, key in enumerate(keys)}
+    supports = [index[k] for k in scene.fixed_keys(target)]
+    loose = sorted(set(range(len(keys))) - {i for face in faces for i in face})  # on no loaded face
+    fixed = np.array(sorted(set(supports) | set(loose)), dtype=int)
+    if len(fixed) == len(keys):
+        raise SceneError("supports: every vertex of the target is supported, nothing to fit; support fewer vertices "
+                         "or refine the mesh")
+    check_pressure_side(vertices, faces, scene.pressure, source="target")
+    settings = FitSettings.from_scene(scene)
+    s = span(vertices[supports])
+    deviation_tol = float(settings.deviation_tol) * s  # a scene's deviation_tol is a fraction of the span
+    loads = dict(pressure=scene.pressure, area_load=area_load(scene), point_loads=scene.point_loads(target))
+    options = dict(settings.as_dict(), deviation_tol=deviation_tol)
+    result = fit_forcedensities(vertices=vertices, edges=edges, fixed=fixed, faces=faces, target_vertices=vertices,
+                                target_surface=TargetSurface(vertices, faces), progress=Reporter(progress).bar,
+                                **loads, **options)
+    return FitStage(scene=scene, keys=keys, vertices=vertices, edges=edges, faces=faces, fixed=fixed,
+                    supports=supports, result=result, span=s, deviation_tol=deviation_tol, loads=loads,
+                    time_s=time.perf_counter() - start)
+
+
+def simulate_stage(scene):
+    """Inflate and load a scene's rest membrane with the FEM; see :func:`compas_pneuform.api.simulate`."""
+    start = time.perf_counter()
+    scene = as_scene(scene)
+    membrane = scene.membrane
+    if membrane is None:
+        raise SceneError("membrane: simulate needs the rest mesh of the membrane")
+    material = scene.material or {}
+    for field in ("E", "nu"):
+        if field not in material:
+            raise SceneError("material.{}: needed to simulate the membrane".format(field))
+    keys, vertices, _, faces = mesh_arrays(membrane)
+    index = {key: i for i, key in enumerate(keys)}
+    fixed = np.array(sorted(index[k] for k in scene.fixed_keys(membrane)), dtype=int)
+    tri = triangulate(vertices, faces, scheme="shorter diagonal")
+    triangles, owner = tri.triangles, tri.face
+    if scene.thickness is not None:
+        face_thickness = np.asarray(scene.thickness, dtype=float)
+    elif "thickness" in material:
+        face_thickness = np.full(len(faces), float(material["thickness"]))
+    else:
+        raise SceneError("thickness: give per-face \"thickness\" or material.thickness (m)")
+    # supports of a rest membrane written by the pipeline are held at their "anchor" (m), others where they are
+    anchors = [membrane.vertex_attribute(keys[i], "anchor") for i in fixed]
+    fixed_positions = np.array([a if a is not None else vertices[i] for a, i in zip(anchors, fixed)], dtype=float)
+    settings = SimulateSettings.from_scene(scene)
+    load, point_loads = scene.area_load, scene.point_loads(membrane)
+    if load and membrane.attributes.get("concrete") == "dead" and membrane.attributes.get("area_load"):
+        # a rest membrane written by the pipeline carries its concrete as a fixed mass per vertex (dead
+        # load, N, for the pipeline's area load): scaled to this scene's concrete, not per current area
+        dead = np.array([membrane.vertex_attribute(k, "concrete_load") or [0.0, 0.0, 0.0] for k in keys], dtype=float)
+        dead *= load / float(membrane.attributes["area_load"])
+        point_loads = dead if point_loads is None else np.asarray(point_loads, dtype=float) + dead
+        load = 0.0
+    check_pressure_side(vertices, faces, scene.pressure, source="membrane")
+    try:
+        result = simulate_membrane(
+            rest_vertices=vertices, triangles=triangles, fixed=fixed, E=float(material["E"]), nu=float(material["nu"]),
+            thickness=face_thickness[owner], pressure=scene.pressure, area_load=load,
+            membrane_density=scene.membrane_density, point_loads=point_loads,
+            fixed_positions=fixed_positions.reshape(-1, 3), **settings.as_dict())
+    except ConvergenceError as e:
+        quality = face_quality(vertices, triangles.tolist())
+        worst = int(np.argmin(quality))
+        if quality[worst] < SLIVER_HINT:
+            raise ConvergenceError("{}; the membrane has sliver triangles (worst: in face {}, 2 area / longest edge^2 = "
+                                   "{:.2g}): remesh them or loosen settings.simulate.tol".format(
+                                       one_line(e), list(membrane.faces())[owner[worst]], quality[worst]),
+                                   iterations=e.iterations, residual=e.residual) from None
+        raise
+    return SimulateStage(scene=scene, keys=keys, vertices=vertices, faces=faces, fixed=fixed, triangles=triangles,
+                         owner=owner, thickness=face_thickness, material={"E": float(material["E"]), "nu": float(material["nu"])},
+                         result=result, time_s=time.perf_counter() - start)
+
+
+def material(scene):
+    """The standard membrane of a scene: :data:`~compas_pneuform.constants.STANDARD_MEMBRANE` updated by its ``material``."""
+    m = dict(STANDARD_MEMBRANE)
+    m.update(scene.material or {})
+    return m
+
+
+def materialise_stage(fit, settings, mat, say):
+    """Initial materialisation (eqs 15-17), then the per-face optimisation (eq 18) and its
+    max-deviation (power mean) ladder; see :func:`compas_pneuform.pipeline.run`."""
+    t0 = time.perf_counter()
+    scene, span_ = fit.scene, fit.span
+    bounds = tuple(map(float, settings.bounds))
+    init = initial_materialisation(fit.forces, target_vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
+                                   fixed=fit.fixed, E=mat["E"], thickness=mat["thickness"], bounds=bounds,
+                                   percentile=settings.percentile, network_vertices=fit.fitted_vertices,
+                                   strain_bounds=tuple(map(float, settings.strain_bounds)))
+    problem = MaterialiseProblem(
+        target_vertices=fit.vertices, faces=fit.faces, fixed=fit.fixed, E=mat["E"], nu=mat["nu"],
+        thickness=mat["thickness"], area_load=scene.area_load, concrete=settings.concrete,
+        membrane_density=scene.membrane_density, smoothing=settings.smoothing,
+        rest_smoothing=settings.rest_smoothing, objective=settings.objective,
+    )
+    ga = settings.method == "ga"
+    free_rest = settings.rest == "free" and not ga
+    pressure_bounds = tuple(float(b) * scene.pressure for b in settings.pressure_bounds)
+    bkw = {"strain_bounds": tuple(map(float, settings.strain_bounds)),
+           "deviation_tol": float(settings.deviation_tol) * span_,
+           # one bound of the rest offsets (m) for every stage, from the initial strain
+           "rest_limit": float(settings.rest_bound) * init.strain * problem.h,
+           "pressure_bounds": pressure_bounds if scene.pressure else None,
+           "bounds": bounds, "optimise_pressure": settings.optimise_pressure, "tol": settings.tol}
+    ev0 = problem.evaluate(init.relative_thickness, init.strain, scene.pressure, gradient=False)
+    d0 = float(problem.surface_deviation(ev0.vertices).max())
+    say("materialise", "initial materialisation: r = {:.5f}, max deviation {:.4g} m".format(init.r, d0))
+    opt = optimise(problem, thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
+                   method=settings.method, maxiter=settings.maxiter, free_rest=free_rest,
+                   popsize=settings.popsize, **bkw)
+    say("materialise", "materialise ({}): max deviation {:.4g} m in {:.1f} s".format(opt.method, opt.max_deviation, opt.time_s))
+    opt_sq = opt
+
+    def per_face(res, P):
+        return optimise(problem, thickness0=res.relative_thickness, strain0=res.strain, pressure0=res.pressure,
+                        maxiter=int(settings.norm_maxiter), free_rest=free_rest, offset0=res.rest_offset,
+                        norm=P, **bkw)
+
+    if float(settings.norm) != 2.0 and int(settings.norm_maxiter) > 0 and not ga:
+        opt, norms = ladder([P for P in exponents(settings) if P > 2.0], per_face, opt, say, "materialise")
+    else:
+        norms = [2.0]
+    return MaterialiseStage(problem=problem, init=init, initial_deviation=d0, sum_of_squares=opt_sq, result=opt,
+                            norms=norms, bounds=bkw, time_s=time.perf_counter() - t0)
+
+
+def run_pipeline(scene, *, settings=None, progress=False):
+    """fit -> initial -> optimise -> group of a scene, without any file.
+
+    Parameters
+    ----------
+    scene : :class:`~compas_pneuform.scene.Scene`, str or dict
+    settings : dict, optional
+        Overrides of the scene's ``settings["materialise"]``.
+    progress : bool or callable
+        See :class:`Reporter`.
+
+    Returns
+    -------
+    :class:`~compas_pneuform.workflow.stages.PipelineResult`
+    """
+    start = time.perf_counter()
+    scene = as_scene(scene)
+    ms = MaterialiseSettings.from_scene(scene, settings)
+    mat = material(scene)
+    say = Reporter(progress)
+    fit = fit_stage(scene, progress=progress)
+    report = fit.to_report()
+    say("fit", "fit: max deviation {:.4g} m ({:.3%} of span)".format(report["max_deviation"], report["max_deviation_ratio"] or 0))
+    mstage = materialise_stage(fit, ms, mat, say)
+    gstage = group_stage(mstage, int(scene.materials), ms, say)
+    cables = cable_net(edges=fit.edges, forces=fit.forces, lengths=fit.lengths, EA=float(ms.cable_EA))
+    return PipelineResult(scene=scene, settings=ms, material=mat, fit=fit, materialise=mstage, grouped=gstage,
+                          cables=cables, time_s=time.perf_counter() - start)

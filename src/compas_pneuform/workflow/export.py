@@ -1,0 +1,174 @@
+"""Outputs of the stages: COMPAS meshes, the ``.vtu`` for ParaView, the figures, and the folder of
+``pneuform run``. The only module that writes files (atomically, never over an input). SI units.
+"""
+
+import os
+import tempfile
+
+import meshio
+import numpy as np
+from compas.datastructures import Mesh
+
+from .. import io
+from .. import plotting
+
+__all__ = ["fit_mesh", "simulate_mesh", "membrane_mesh", "pipeline_meshes", "write_pipeline", "write_stage"]
+
+
+def fit_mesh(stage):
+    """The fitted network with the target's vertex keys.
+
+    Vertex attributes ``deviation`` (m, distance to the target surface), ``rx, ry, rz`` (reactions,
+    N; zero at free vertices), ``is_support``; edge attributes ``q`` (N/m), ``force`` (N), ``length`` (m).
+    """
+    result, keys, target = stage.result, stage.keys, stage.scene.target
+    mesh = Mesh()
+    mesh.attributes.update({"pressure": stage.loads["pressure"], "area_load": stage.loads["area_load"],
+                            "effects": stage.scene.effect_types})
+    fixed = set(stage.fixed.tolist())
+    X, R, deviation = stage.fitted_vertices, stage.reactions, np.asarray(result.deviation)
+    for i, key in enumerate(keys):
+        mesh.add_vertex(key=key, x=float(X[i, 0]), y=float(X[i, 1]), z=float(X[i, 2]), is_support=i in fixed,
+                        deviation=float(deviation[i]), rx=float(R[i, 0]), ry=float(R[i, 1]), rz=float(R[i, 2]))
+    for fkey in target.faces():
+        mesh.add_face(target.face_vertices(fkey), fkey=fkey)
+    q, forces, lengths = stage.forcedensities, stage.forces, stage.lengths
+    for j, (u, v) in enumerate(stage.edges):
+        mesh.edge_attributes((keys[u], keys[v]), ["q", "force", "length"], [float(q[j]), float(forces[j]), float(lengths[j])])
+    return mesh
+
+
+def simulate_mesh(stage):
+    """The membrane's faces and vertex keys at the deformed positions.
+
+    Face attributes ``thickness`` (m), ``stress`` (principal Cauchy stresses of each of its
+    triangles, Pa) and ``stress_max`` (Pa); vertex attributes ``rest`` ([x, y, z] m),
+    ``is_support`` and ``rx, ry, rz`` (support reactions, N).
+    """
+    result, keys, membrane = stage.result, stage.keys, stage.scene.membrane
+    X, R = np.asarray(result.vertices), np.asarray(result.reactions)
+    stress = np.asarray(result.stress, dtype=float).reshape(len(stage.triangles), -1)
+    mesh = Mesh()
+    mesh.attributes.update({"effects": stage.scene.effect_types, "E": stage.material["E"], "nu": stage.material["nu"]})
+    fixed = set(stage.fixed.tolist())
+    for i, key in enumerate(keys):
+        mesh.add_vertex(key=key, x=float(X[i, 0]), y=float(X[i, 1]), z=float(X[i, 2]), rest=stage.vertices[i].tolist(),
+                        is_support=i in fixed, rx=float(R[i, 0]), ry=float(R[i, 1]), rz=float(R[i, 2]))
+    per_face = [[] for _ in stage.faces]
+    for t, f in enumerate(stage.owner):
+        per_face[f].append(stress[t].tolist())
+    for f, fkey in enumerate(membrane.faces()):
+        mesh.add_face(membrane.face_vertices(fkey), fkey=fkey, thickness=float(stage.thickness[f]),
+                      stress=per_face[f], stress_max=float(np.max(per_face[f])))
+    return mesh
+
+
+def membrane_mesh(problem, positions, res, keys, deviation=None):
+    """COMPAS mesh of the FEM triangles at ``positions`` (m), with thickness per face."""
+    mesh = Mesh()
+    tri = problem.tri
+    fixed = set(problem.fixed.tolist())
+    for i, p in enumerate(positions):
+        attr = {"is_support": i in fixed, "target_key": keys[i] if i < tri.n_target else None}
+        if i in fixed:
+            attr["anchor"] = problem.target[i].tolist()  # where the support holds this vertex (m)
+        if problem.point_loads is not None:
+            attr["concrete_load"] = problem.point_loads[i].tolist()  # dead concrete weight on this vertex (N)
+        if deviation is not None:
+            attr["deviation"] = float(deviation[i])
+        mesh.add_vertex(key=i, x=float(p[0]), y=float(p[1]), z=float(p[2]), **attr)
+    for t, (a, b, c) in enumerate(tri.triangles):
+        f = int(tri.face[t])
+        attr = {"source_face": f, "thickness": float(res.thickness[f]), "relative_thickness": float(res.relative_thickness[f])}
+        if res.labels is not None:
+            attr["group"] = int(res.labels[f])
+        mesh.add_face([int(a), int(b), int(c)], fkey=t, **attr)
+    mesh.attributes.update({"r": res.r, "pressure": res.pressure, "concrete": problem.concrete,
+                            "area_load": problem.area_load, "units": "SI (m, N, Pa)"})
+    return mesh
+
+
+def pipeline_meshes(result):
+    """The meshes of a pipeline result by file stem: ``fit``, ``materialise_rest``,
+    ``materialise_inflated``, ``grouped_rest``, ``grouped_inflated``."""
+    problem, keys = result.problem, result.fit.keys
+    meshes = {"fit": result.fit.mesh}
+    for tag, res in (("materialise", result.materialise.result), ("grouped", result.grouped.result)):
+        meshes[tag + "_rest"] = membrane_mesh(problem, res.rest_vertices, res, keys)
+        meshes[tag + "_inflated"] = membrane_mesh(problem, res.vertices, res, keys, deviation=problem.distance_all(res.vertices))
+    return meshes
+
+
+def write_vtu(path, problem, res, deviation_all):
+    """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point."""
+    tri = problem.tri
+    cell_data = {
+        "thickness": [res.relative_thickness[tri.face]],
+        "thickness_m": [res.thickness[tri.face]],
+        "source_face": [tri.face.astype(np.int64)],
+    }
+    if res.labels is not None:
+        cell_data["group"] = [res.labels[tri.face].astype(np.int64)]
+    m = meshio.Mesh(res.vertices, [("triangle", tri.triangles.astype(np.int64))],
+                    point_data={"deviation": deviation_all, "displacement": res.vertices - res.rest_vertices},
+                    cell_data=cell_data)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".", suffix=".vtu")
+    os.close(fd)
+    try:
+        meshio.write(tmp, m, file_format="vtu")
+        with open(tmp, "rb") as f:
+            data = f.read()
+    finally:
+        os.unlink(tmp)
+    io.write_bytes_atomic(data, path)
+
+
+def write_figures(result, path):
+    """The paper's figures 3-6 into ``path(name)``; returns their names by key."""
+    fit, opt, grp = result.fit, result.materialise.result, result.grouped.result
+    n, faces = len(fit.keys), fit.faces  # the original faces at the target vertices' positions
+    bounds = tuple(map(float, result.settings.bounds))
+    plotting.plot_forcedensities(path("fig_forcedensities.png"), vertices=fit.fitted_vertices, edges=fit.edges,
+                                 forcedensities=fit.forcedensities, fixed=fit.fixed, reactions=fit.reactions)
+    plotting.plot_thickness(path("fig_thickness.png"), vertices=opt.vertices[:n], faces=faces,
+                            thickness=opt.relative_thickness, bounds=bounds)
+    plotting.plot_thickness(path("fig_grouped.png"), vertices=grp.vertices[:n], faces=faces,
+                            thickness=grp.relative_thickness, bounds=bounds,
+                            title="Grouped thickness ({} materials)".format(len(grp.group_thickness)))
+    plotting.plot_deviation(path("fig_deviation.png"), vertices=grp.vertices[:n], faces=faces,
+                            deviation=grp.deviation, span=result.span)
+    return {"fig_" + name: "fig_{}.png".format(name) for name in ("forcedensities", "thickness", "grouped", "deviation")}
+
+
+def write_pipeline(result, outdir):
+    """Write a pipeline result into ``outdir`` (files listed in :mod:`compas_pneuform.pipeline`);
+    returns the report written to ``report.json``."""
+    outdir = os.fspath(outdir)
+    os.makedirs(outdir, exist_ok=True)
+    inputs = list(result.scene.sources)
+    path = lambda name: os.path.join(outdir, name)  # noqa: E731
+    files = {}
+    for stem, mesh in result.meshes().items():
+        io.write_json_atomic(mesh, path(stem + ".json"), inputs=inputs)
+        files[stem] = stem + ".json"
+    grp = result.grouped.result
+    write_vtu(path("grouped.vtu"), result.problem, grp, result.problem.distance_all(grp.vertices))
+    files["vtu"] = "grouped.vtu"
+    io.write_json_atomic(result.cables.to_data(result.fit.keys), path("cables.json"), inputs=inputs)
+    files["cables"] = "cables.json"
+    files.update(write_figures(result, path))
+    report = result.to_report(files=files)
+    io.write_json_atomic(report, path("report.json"), inputs=inputs)
+    return report
+
+
+def write_stage(stage, output, report_path=None):
+    """Write a fit or simulate stage: its mesh to ``output`` and, if given, its report to ``report_path``."""
+    inputs = list(stage.scene.sources)
+    report = stage.to_report()
+    io.write_json_atomic(stage.mesh, output, inputs=inputs)
+    if report_path:
+        io.write_json_atomic(report, report_path, inputs=inputs + [output])
+    return report

@@ -1,0 +1,122 @@
+"""The grouped stage: the per-face thickness grouped into k materials, then the group thicknesses,
+r and p (and the free rest shape) re-optimised with the assignment fixed. SI units."""
+
+import time
+
+import numpy as np
+
+from ..errors import PneuformError
+from ..materialise import group_thickness
+from ..materialise import optimise_grouped
+from ..materialise import split_collapsed
+from .continuation import exponents
+from .continuation import ladder
+from .stages import GroupStage
+
+__all__ = ["group_stage"]
+
+
+def grouped_optimisation(problem, labels, g0, strain0, pressure0, offset0, *, free_rest, gkw, say):
+    """One grouped optimisation. With the free rest shape, when the start has no equilibrium or the
+    optimiser stalls there (max deviation not 1 % below the start's: every trial step leaves the
+    equilibrium branch), the paper's scaled rest shape is optimised first and the rest shape freed
+    again from that grouped equilibrium (zero offset); the better result is returned."""
+    free = None
+    if free_rest:
+        try:
+            start = problem.evaluate(np.asarray(g0, float)[labels], strain0, pressure0, offset=offset0, gradient=False)
+            free = optimise_grouped(problem, labels, group_thickness0=g0, strain0=strain0, pressure0=pressure0,
+                                    free_rest=True, offset0=offset0, **gkw)
+            if free.max_deviation < 0.99 * float(problem.surface_deviation(start.vertices).max()):
+                return free
+            say("grouped", "grouped stage with the free rest shape stalled at its start; trying from the scaled rest shape")
+        except PneuformError:
+            say("grouped", "grouped stage with the free rest shape found no start equilibrium; starting from the scaled "
+                "rest shape")
+    try:
+        scaled = optimise_grouped(problem, labels, group_thickness0=g0, strain0=strain0, pressure0=pressure0,
+                                  free_rest=False, **gkw)
+    except PneuformError:
+        if free is None:
+            raise
+        return free
+    best = scaled
+    if free_rest:
+        try:
+            freed = optimise_grouped(problem, labels, group_thickness0=scaled.group_thickness, strain0=scaled.strain,
+                                     pressure0=scaled.pressure, free_rest=True, **gkw)
+            best = freed if freed.max_deviation < scaled.max_deviation else scaled
+        except PneuformError:
+            pass
+    return free if free is not None and free.max_deviation <= best.max_deviation else best
+
+
+def group_stage(mstage, k, settings, say):
+    """Group the per-face optimum of ``mstage`` into ``k`` materials and re-optimise.
+
+    The exact 1-D k-partition of the per-face thickness, then the k group thicknesses, r and p
+    (and the free rest shape) re-optimised with the assignment fixed, at P directly and, with
+    ``norm_continuation``, also along the ladder of exponents from 2 (each rung kept while it
+    lowers the max deviation); the better of the two is kept. When two groups end on the same
+    thickness (within 0.01 t0; ``split_collapsed``) they are merged, the most heterogeneous other
+    group is split in two (:func:`compas_pneuform.materialise.split_collapsed`) and the grouped
+    stage repeated at P; the new assignment is kept only if its objective is lower.
+    """
+    t0 = time.perf_counter()
+    problem, opt = mstage.problem, mstage.result
+    free_rest = settings.rest == "free" and settings.method != "ga"
+    norm = float(settings.norm)
+    steps = exponents(settings)
+    grouping = group_thickness(opt.relative_thickness, k, weights=problem.area)
+    try:
+        before = problem.evaluate(grouping.centres[grouping.labels], opt.strain, opt.pressure, offset=opt.rest_offset,
+                                  gradient=False)
+        d_before = float(problem.surface_deviation(before.vertices).max())
+    except PneuformError:  # the grouped membrane at the ungrouped r, p has no equilibrium
+        d_before = None
+    gkw = dict(maxiter=settings.grouped_maxiter, norm=norm, **mstage.bounds)
+
+    def grouped(res, P):
+        if res is None:
+            args = (grouping.labels, grouping.centres, opt.strain, opt.pressure, opt.rest_offset, free_rest)
+        else:
+            args = (res.labels, res.group_thickness, res.strain, res.pressure, res.rest_offset, res.rest_offset is not None)
+        return grouped_optimisation(problem, *args[:5], free_rest=args[5], gkw=dict(gkw, norm=P), say=say)
+
+    name = "grouped ({} materials)".format(len(grouping.centres))
+    try:
+        grp, norms = grouped(None, norm), [norm]
+        say("grouped", "{} (P = {:g}): max deviation {:.4g} m in {:.1f} s".format(name, norm, grp.max_deviation, grp.time_s))
+    except PneuformError:
+        if len(steps) == 1:
+            raise
+        grp, norms = None, []
+    if len(steps) > 1:  # the ladder from P = 2 as well: the better of the two by max deviation
+        try:
+            climbed, kept = ladder(steps, grouped, None, say, name + " ladder")
+        except PneuformError:
+            if grp is None:
+                raise
+            climbed = None
+        if climbed is not None and (grp is None or climbed.max_deviation < grp.max_deviation):
+            grp, norms = climbed, kept
+    split = None
+    repair = split_collapsed(grp.labels, grp.group_thickness, opt.relative_thickness, weights=problem.area, tol=0.01) \
+        if settings.split_collapsed else None
+    if repair is not None:
+        try:
+            cand = grouped_optimisation(problem, repair[0], repair[1], grp.strain, grp.pressure, grp.rest_offset,
+                                        free_rest=grp.rest_offset is not None, gkw=gkw, say=say)
+        except PneuformError:
+            cand = None
+        split = {"group_thickness_before": [float(x) for x in grp.group_thickness],
+                 "max_deviation_before": grp.max_deviation, "objective_before": grp.objective,
+                 "max_deviation": None if cand is None else cand.max_deviation,
+                 "objective": None if cand is None else cand.objective,
+                 "accepted": bool(cand is not None and cand.objective < grp.objective)}
+        say("grouped", "collapsed groups {} re-split: max deviation {} m ({})".format(
+            split["group_thickness_before"], "none" if cand is None else "{:.4g}".format(cand.max_deviation),
+            "kept" if split["accepted"] else "rejected"))
+        if split["accepted"]:
+            grp = cand
+    return GroupStage(result=grp, deviation_before=d_before, split=split, norms=norms, time_s=time.perf_counter() - t0)

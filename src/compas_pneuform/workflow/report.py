@@ -1,0 +1,191 @@
+"""Reports of the stages: plain JSON (SI units: m, N, Pa; ratios relative to the span).
+
+Every deviation is the distance to the target surface of
+:class:`~compas_pneuform.discrete.surface.TargetSurface` (``"surface"`` names its triangulation).
+"""
+
+import numpy as np
+
+from ..discrete.arrays import SPAN_DEFINITION
+from ..discrete.triangulation import SCHEME
+
+__all__ = ["fit_report", "simulate_report", "pipeline_report"]
+
+FIXED_EDGES_NOTE = "edges between two supports do not change the equilibrium: not optimised, q kept at its start value"
+SURFACE = "target, {} triangulation".format(SCHEME)
+
+
+def ratio(value, span):
+    return value / span if (span > 0 and value is not None) else None
+
+
+def fit_warnings(result):
+    cert, warnings = result.certificate, []
+    if not result.stationary:
+        warnings.append("the fit stopped before the objective was stationary (stationarity {:.3g} > gtol): "
+                        "not converged".format(result.stationarity))
+    if cert.equilibrium is None:
+        warnings.append("the fitted force densities have no equilibrium reachable from the {} geometry ({}): "
+                        "not converged".format(cert.start, cert.error))
+    elif not cert.reproduced:
+        warnings.append("the equilibrium of the fitted force densities solved from the {} geometry differs from the "
+                        "fit's state by {:.3g} m: not converged".format(cert.start, cert.mismatch))
+    if cert.branch == "other":
+        warnings.append("inflating the unloaded network with the fitted force densities (continuation in load) "
+                        "reaches another equilibrium, {:.3g} m away: the fitted state is a second branch".format(
+                            cert.inflation_mismatch))
+    elif cert.branch == "none":
+        warnings.append("inflating the unloaded network with the fitted force densities (continuation in load) finds "
+                        "no equilibrium: the fitted state is only reached from the target geometry")
+    return warnings
+
+
+def fit_report(stage):
+    """The fit's report; see :func:`compas_pneuform.api.fit`."""
+    result, s = stage.result, stage.span
+    deviation = np.asarray(result.deviation)
+    free = np.setdiff1d(np.arange(len(stage.keys)), stage.fixed)
+    max_dev = float(deviation.max()) if len(deviation) else 0.0
+    q, forces = stage.forcedensities, stage.forces
+    cert = result.certificate
+    check = cert.equilibrium
+    return {
+        "converged": bool(result.converged),
+        "fit_converged": bool(result.stationary),
+        "warnings": fit_warnings(result),
+        "iterations": int(result.iterations),
+        "outer_iterations": int(result.outer_iterations),
+        "stationarity": float(result.stationarity),
+        "criterion": result.criterion,
+        "deviation_tol": stage.deviation_tol,
+        "check_start": cert.start,
+        "branch": cert.branch,
+        "inflation_mismatch": cert.inflation_mismatch,
+        "fixed_edges": int(len(result.fixed_edges)),
+        "fixed_edges_note": FIXED_EDGES_NOTE,
+        "max_deviation": max_dev,
+        "mean_deviation": float(deviation[free].mean()) if len(free) else 0.0,
+        "span": s,
+        "max_deviation_ratio": max_dev / s if s > 0 else None,
+        "surface": SURFACE,
+        "effects": stage.scene.effect_types,
+        "time_s": stage.time_s,
+        "fit_time_s": float(getattr(result, "time_s", float("nan"))),
+        "objective": float(result.objective),
+        "gradient_norm": float(result.gradient_norm),
+        "residual": float(result.equilibrium.residual),
+        "equilibrium_iterations": int(check.iterations) if check is not None else None,
+        "load_steps": int(check.load_steps) if check is not None else None,
+        "equilibrium_mismatch": cert.mismatch,
+        "equilibrium_error": cert.error,
+        "pressure": stage.loads["pressure"],
+        "area_load": stage.loads["area_load"],
+        "span_definition": SPAN_DEFINITION,
+        "vertices": len(stage.keys),
+        "edges": len(stage.edges),
+        "faces": len(stage.faces),
+        "supports": len(stage.fixed),
+        "q_min": float(q.min()) if len(q) else None,
+        "q_max": float(q.max()) if len(q) else None,
+        "force_max": float(forces.max()) if len(forces) else None,
+    }
+
+
+def simulate_report(stage):
+    """The simulation's report; see :func:`compas_pneuform.api.simulate`."""
+    result, scene = stage.result, stage.scene
+    stress = np.asarray(result.stress, dtype=float).reshape(len(stage.triangles), -1)
+    displacement = np.linalg.norm(np.asarray(result.vertices) - stage.vertices, axis=1)
+    return {
+        "converged": bool(result.converged),
+        "iterations": int(result.iterations),
+        "residual": float(result.residual),
+        "load_steps": int(result.load_steps),
+        "effects": scene.effect_types,
+        "time_s": stage.time_s,
+        "fem_time_s": float(result.time_s),
+        "load_factor": float(result.load_factor),
+        "residual_history": [float(r) for r in getattr(result, "residual_history", [])],
+        "pressure": scene.pressure,
+        "area_load": scene.area_load,
+        "vertices": len(stage.keys),
+        "triangles": len(stage.triangles),
+        "triangulation": "shorter diagonal",
+        "supports": len(stage.fixed),
+        "max_displacement": float(displacement.max()) if len(displacement) else 0.0,
+        "stress_max": float(stress.max()) if stress.size else None,
+    }
+
+
+def fem_section(res, span):
+    """The common section of a materialisation stage (``materialise``, ``grouped``)."""
+    return {
+        "converged": bool(res.converged),
+        "max_deviation": res.max_deviation,
+        "mean_deviation": float(np.mean(res.deviation)),
+        "span": span,
+        "max_deviation_ratio": ratio(res.max_deviation, span),
+        "thickness_min": float(res.relative_thickness.min()),
+        "thickness_max": float(res.relative_thickness.max()),
+        "pressure": res.pressure,
+        "r": res.r,
+        "strain": res.strain,
+        "objective": res.objective,
+        "iterations": res.iterations,
+        "evaluations": res.nfev,
+        "method": res.method,
+        "rest": "free" if res.rest_offset is not None else "scaled",
+        "rest_offset_max": float(np.linalg.norm(res.rest_offset, axis=1).max()) if res.rest_offset is not None else 0.0,
+        "message": res.message,
+        "time_s": res.time_s,
+    }
+
+
+def pipeline_report(result, files=None):
+    """The report of ``pneuform run`` (``report.json``); see :func:`compas_pneuform.pipeline.run`."""
+    span, problem, mat = result.span, result.problem, result.material
+    m, g = result.materialise, result.grouped
+    init, opt, grp, sq = m.init, m.result, g.result, m.sum_of_squares
+    k = len(grp.group_thickness)
+    grouped = fem_section(grp, span)
+    grouped.update({
+        "materials": int(k),
+        "group_thickness": [float(x) for x in grp.group_thickness],
+        "group_thickness_m": [float(x) * mat["thickness"] for x in grp.group_thickness],
+        "group_area": [float(problem.area[grp.labels == j].sum()) for j in range(k)],
+        "max_deviation_before_reoptimisation": g.deviation_before,
+        "max_deviation_ratio_before_reoptimisation": ratio(g.deviation_before, span),
+        "split_collapsed": g.split,
+        "time_s": g.time_s,
+        "norm_stages": g.norms,
+    })
+    materialise = fem_section(opt, span)
+    materialise.update({"time_s": m.time_s, "norm_stages": m.norms,
+                        "sum_of_squares": {"max_deviation": sq.max_deviation, "max_deviation_ratio": ratio(sq.max_deviation, span),
+                                           "iterations": sq.iterations, "converged": bool(sq.converged),
+                                           "time_s": sq.time_s}})
+    pressure = result.scene.pressure
+    initial = {"r": init.r, "strain": init.strain, "pressure": pressure,
+               "thickness_min": float(init.relative_thickness.min()),
+               "thickness_max": float(init.relative_thickness.max()),
+               "max_deviation": m.initial_deviation, "max_deviation_ratio": ratio(m.initial_deviation, span)}
+    cables = result.cables
+    report = {
+        "fit": result.fit.to_report(),
+        "initial": initial,
+        "materialise": materialise,
+        "grouped": grouped,
+        "cables": {"EA": float(result.settings.cable_EA), "count": len(result.fit.edges),
+                   "total_rest_length": float(cables.rest_lengths.sum()),
+                   "strain_max": float(cables.strain.max())},
+        "material": {"E": float(mat["E"]), "nu": float(mat["nu"]), "thickness": float(mat["thickness"]),
+                     "Et": float(mat["E"] * mat["thickness"])},
+        "effects": result.scene.effect_types,
+        "triangulation": "{} ({} FEM vertices, {} triangles)".format(SCHEME, len(problem.tri.vertices), len(problem.tri.triangles)),
+        "surface": SURFACE,
+        "time_s": result.time_s,
+        "converged": result.converged,
+    }
+    if files is not None:
+        report["files"] = dict(files)
+    return report

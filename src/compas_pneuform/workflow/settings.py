@@ -1,0 +1,143 @@
+"""Typed settings of the scene sections ``settings.fit``, ``settings.simulate`` and
+``settings.materialise``: defaults, validation with the key named, built from a scene.
+
+A section is a dataclass; :meth:`Settings.from_scene` checks every given key (an unknown key, or a
+value not of the kind of its default, raises :class:`~compas_pneuform.errors.SceneError` naming
+``settings.<section>.<key>``) and fills in the defaults. Lengths given as fractions of the span say
+so; everything else is SI (m, N, Pa).
+"""
+
+from dataclasses import asdict, dataclass, fields
+
+from ..errors import SceneError
+
+__all__ = ["FIT_DEVIATION_TOL", "FitSettings", "MaterialiseSettings", "Settings", "SimulateSettings"]
+
+#: Default ``settings.fit.deviation_tol`` of a scene: a fit stops, converged, once every vertex is
+#: within this fraction of the span of the target (1e-4: 1.4 mm on a 14 m vault).
+FIT_DEVIATION_TOL = 1e-4
+
+
+def check_value(name, value, default):
+    """A setting must have the kind of its default (number, flag, text or pair); numbers finite."""
+    if default is None:
+        return
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, int):
+        ok = isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= 10 ** 9
+    elif isinstance(default, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) <= 1e300
+    elif isinstance(default, str):
+        ok = isinstance(value, str)
+    elif isinstance(default, (tuple, list)):
+        ok = isinstance(value, (tuple, list)) and len(value) == len(default) and all(
+            v is None or (isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= 1e300) for v in value)
+    else:
+        ok = True
+    if not ok:
+        raise SceneError("{}: expected a value like {!r}, got {!r}".format(name, default, value))
+
+
+@dataclass
+class Settings:
+    """Base of the setting sections; ``section`` is the scene key under ``settings``."""
+
+    section = ""
+
+    @classmethod
+    def from_scene(cls, scene, overrides=None):
+        """The section's settings from ``scene.settings[section]`` (and ``overrides``), checked."""
+        given = dict(scene.settings_for(cls.section), **(overrides or {}))
+        known = {f.name: f.default for f in fields(cls)}
+        for key, value in given.items():
+            if key not in known:
+                raise SceneError("settings.{}.{}: unknown setting (known: {})".format(
+                    cls.section, key, ", ".join(sorted(known))))
+            check_value("settings.{}.{}".format(cls.section, key), value, known[key])
+        settings = cls(**given)
+        settings.validate()
+        return settings
+
+    def validate(self):
+        """Checks beyond the kind of each value (none by default)."""
+
+    def as_dict(self):
+        return asdict(self)
+
+
+@dataclass
+class FitSettings(Settings):
+    """``settings.fit``: options of :func:`compas_pneuform.fit.fit_forcedensities`.
+
+    ``deviation_tol`` is a fraction of the span here (0: fit to stationarity); ``qbounds`` N/m.
+    """
+
+    section = "fit"
+    objective: str = "surface"
+    method: str = "lm"
+    maxiter: int = 200
+    tol: float = 1e-9
+    gtol: float = 1e-6
+    deviation_tol: float = FIT_DEVIATION_TOL
+    qbounds: tuple = (1e-6, None)
+    q0: object = None
+    step: object = None
+
+
+@dataclass
+class SimulateSettings(Settings):
+    """``settings.simulate``: options of :func:`compas_pneuform.fem.membrane.simulate_membrane`
+    (``tol`` relative, ``maxiter`` Newton iterations per load step)."""
+
+    section = "simulate"
+    tol: float = 1e-10
+    maxiter: int = 50
+    load_stepping: bool = True
+    raise_on_failure: bool = True
+    pressure_model: str = "auto"
+    fixed_dofs: object = None
+    x0: object = None
+
+
+@dataclass
+class MaterialiseSettings(Settings):
+    """``settings.materialise``: the materialisation and grouping stages (see :mod:`compas_pneuform.pipeline`).
+
+    ``bounds`` relative thickness; ``pressure_bounds`` relative to the scene's pressure;
+    ``strain_bounds`` of c = 1/r - 1; ``deviation_tol`` a fraction of the span; ``rest_bound`` a
+    multiple of (initial strain x mean edge length); ``cable_EA`` N.
+    """
+
+    section = "materialise"
+    bounds: tuple = (0.12, 1.2)
+    smoothing: float = 1e-3
+    rest: str = "free"
+    rest_smoothing: float = 1e-2
+    rest_bound: float = 3.0
+    method: str = "adjoint"
+    maxiter: int = 300
+    grouped_maxiter: int = 100
+    norm: float = 16.0
+    norm_maxiter: int = 100
+    popsize: int = 10
+    split_collapsed: bool = True
+    norm_continuation: bool = True
+    percentile: float = 95.0
+    objective: str = "surface"
+    concrete: str = "dead"
+    optimise_pressure: bool = True
+    pressure_bounds: tuple = (0.25, 4.0)
+    strain_bounds: tuple = (0.002, 0.25)
+    cable_EA: float = 1.0e6
+    tol: float = 1e-9
+    deviation_tol: float = 2e-4
+
+    def validate(self):
+        lo, hi = self.bounds
+        if not 0 < lo < hi:
+            raise SceneError("settings.materialise.bounds: expected 0 < lower < upper, got {}".format(self.bounds))
+        if self.rest not in ("free", "scaled"):
+            raise SceneError("settings.materialise.rest: expected 'free' or 'scaled', got {!r}".format(self.rest))
+        if self.method not in ("adjoint", "ga"):
+            raise SceneError("settings.materialise.method: expected 'adjoint' or 'ga', got {!r}".format(self.method))
