@@ -1,12 +1,17 @@
 """Inflate a flat circular membrane and compare its centre deflection with Hencky's solution.
 
-    python examples/simulate_membrane.py
+    python examples/simulate_membrane.py [SCENE_OUT.json]
 
 A flat, stress-free disc of radius a = 1 m (E = 1 MPa, nu = 0.3, t = 1 mm), clamped at its rim,
 under an air pressure p with p a / (E t) = 1e-4. Hencky's closed form for the clamped circular
 membrane gives the centre deflection w0 = K a (p a / (E t))^(1/3) with K = 0.6534 for nu = 0.3.
-The FEM (:func:`compas_pneuform.api.simulate`) starts from the flat disc. SI units.
+The FEM (:func:`compas_pneuform.api.simulate`) starts from the flat disc. The scene is also
+written to SCENE_OUT.json (default ``out/disc.scene.json``), for
+``pneuform simulate out/disc.scene.json -o out/disc.json``. SI units.
 """
+
+import os
+import sys
 
 import numpy as np
 from compas.datastructures import Mesh
@@ -38,6 +43,7 @@ def disc(rings=14):
 scene = Scene(membrane=disc(), supports="boundary", effects=[{"type": "pressure", "pressure": P}],
               material={"E": E, "nu": NU, "thickness": T})
 mesh, report = api.simulate(scene)
+scene.to_json(sys.argv[1] if len(sys.argv) > 1 else os.path.join("out", "disc.scene.json"))
 
 w0 = mesh.vertex_attribute(0, "z")  # vertex 0 is the centre
 K = w0 / A / (P * A / (E * T)) ** (1 / 3)

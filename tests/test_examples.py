@@ -52,14 +52,22 @@ def hencky_coefficient(nu):
     return float(np.trapezoid(r / (2 * shoot(s0).sol(r)[0]), r))
 
 
-def test_simulate_membrane_matches_hencky():
-    out = run_example("simulate_membrane.py")
+def test_simulate_membrane_matches_hencky(tmp_path):
+    scene = tmp_path / "disc.scene.json"
+    out = run_example("simulate_membrane.py", scene)
     assert "converged: True" in out
     K = number(r"K = w0 / a / \(p a / \(E t\)\)\^\(1/3\) = {}", out)
     assert K == pytest.approx(hencky_coefficient(0.3), rel=5e-3)  # measured 0.6542 vs 0.6534
     w_max, w0 = number(r"max displacement {} m; centre deflection w0 = {} m", out)
     assert w0 == pytest.approx(K * 1e-4 ** (1 / 3), rel=1e-3)  # a = 1 m, p a / (E t) = 1e-4
     assert w_max >= w0
+    # the scene it wrote simulates the same from the command line
+    report = tmp_path / "report.json"
+    done = subprocess.run([sys.executable, "-m", "compas_pneuform.cli", "simulate", str(scene), "-o",
+                           str(tmp_path / "disc.json"), "--report", str(report)], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    with open(report) as f:
+        assert json.load(f)["max_displacement"] == pytest.approx(w_max, abs=5e-7)  # printed to 1e-6 m
 
 
 # -- fit of a RhinoVAULT session -----------------------------------------------------------------
@@ -194,3 +202,22 @@ def test_study_refinement_converges_at_second_order(tmp_path):
     assert 1.6 < number(r"observed order of the surface error: {}", out) < 2.4
     for ext in ("csv", "md", "png"):
         assert os.path.getsize(os.path.join(tmp_path, "study." + ext)) > 0
+
+
+# -- the README's Python quick start -----------------------------------------------------------------
+
+
+def test_readme_python_quick_start_runs():
+    with open(os.path.join(ROOT, "README.md"), encoding="utf-8") as f:
+        blocks = re.findall(r"```python\n(.*?)```", f.read(), re.S)
+    assert blocks
+    outputs = []
+    for code in blocks:
+        done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        outputs.append(done.stdout)
+    # the first block fits the barrel vault and prints converged, max deviation, span
+    converged, deviation, span = outputs[0].split()
+    assert converged == "True"
+    assert float(span) == pytest.approx(np.hypot(10.0, 6.0), rel=1e-12)  # the plan diagonal of the 10 m x 6 m barrel
+    assert float(deviation) <= 1e-4 * float(span)  # the default deviation_tol, a fraction of the span
