@@ -54,7 +54,8 @@ void bind_model(py::module_& m) {
 
   py::class_<Model>(m, "Model")
       .def(py::init([](const RowMatX3d& rest, const RowMatX3i& triangles,
-                       Eigen::Matrix<bool, Eigen::Dynamic, 3, Eigen::RowMajor> fixed, double E, double nu) {
+                       Eigen::Matrix<bool, Eigen::Dynamic, 3, Eigen::RowMajor> fixed, double E, double nu,
+                       bool wrinkling) {
              const int n = int(rest.rows());
              require(n > 0, "rest_vertices is empty");
              require(rest.allFinite(), "rest_vertices contains NaN or inf");
@@ -70,9 +71,11 @@ void bind_model(py::module_& m) {
              std::vector<char> fd(3 * n);
              for (int i = 0; i < n; ++i)
                for (int k = 0; k < 3; ++k) fd[3 * i + k] = fixed(i, k);
-             return new Model(rest, triangles, fd, E, nu);
+             return new Model(rest, triangles, fd, E, nu, wrinkling);
            }),
-           py::arg("rest_vertices"), py::arg("triangles"), py::arg("fixed_dofs"), py::arg("E"), py::arg("nu"))
+           py::arg("rest_vertices"), py::arg("triangles"), py::arg("fixed_dofs"), py::arg("E"), py::arg("nu"),
+           py::arg("wrinkling") = false)
+      .def_property_readonly("wrinkling", &Model::wrinkling)
       .def_property_readonly("num_vertices", &Model::num_vertices)
       .def_property_readonly("num_faces", &Model::num_faces)
       .def_property_readonly("num_free", &Model::num_free)
@@ -122,6 +125,13 @@ void bind_model(py::module_& m) {
       .def("principal_stress", [](const Model& M, const RowMatX3d& x) {
         check_rows(x, M.num_vertices(), "x");
         return M.principal_stress(flat(x));
+      })
+      .def("tension_state", [](const Model& M, const RowMatX3d& x) {
+        check_rows(x, M.num_vertices(), "x");
+        Eigen::VectorXi state;
+        RowMatX3d dir;
+        M.tension_state(flat(x), state, dir);
+        return py::make_tuple(state, dir);
       })
       .def(
           "solve",

@@ -25,7 +25,10 @@ Mat9 svk_hessian(const RestMetric<double>& m, const double x[3][3], double t, do
     for (int j = 0; j < 2; ++j)
       K[i][j] = tA * ((Sm[i][j] + sreg * a[i][j]) * Mat3::Identity() + c * nu * h[i] * h[j].transpose() +
                       0.5 * c * (1.0 - nu) * (a[i][j] * Gh + h[j] * h[i].transpose()));
-  // Edge vectors e_i = x_i - x_0: H_ab = sum_im T_ia T_mb K_im with T_i0 = -1, T_ii = 1.
+  return edge_blocks_to_nodes(K);
+}
+
+Mat9 edge_blocks_to_nodes(const Mat3 K[2][2]) {
   Mat9 H;
   H.block<3, 3>(3, 3) = K[0][0];
   H.block<3, 3>(3, 6) = K[0][1];

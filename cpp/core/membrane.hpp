@@ -72,8 +72,9 @@ RestMetric<T> rest_metric(const T X[3][3]) {
 }
 
 // Contravariant PK2 stress (S11, S12, S22) and energy density W of the SVK law.
-template <class T>
-void svk_stress(const RestMetric<T>& m, double g11, double g12, double g22, double c, double nu, T S[3], T& W) {
+// The current metric g may be double or T.
+template <class T, class U>
+void svk_stress(const RestMetric<T>& m, U g11, U g12, U g22, double c, double nu, T S[3], T& W) {
   T e11 = (g11 - m.G11) / 2.0, e12 = (g12 - m.G12) / 2.0, e22 = (g22 - m.G22) / 2.0;
   T tr = m.a11 * e11 + 2.0 * m.a12 * e12 + m.a22 * e22;
   T P11 = m.a11 * e11 + m.a12 * e12, P12 = m.a11 * e12 + m.a12 * e22;
@@ -112,6 +113,10 @@ T svk_force(const RestMetric<T>& m, const double x[3][3], double t, double c, do
 // Exact element Hessian (9x9) of the SVK energy. `sreg` adds the geometric stiffness of an
 // isotropic prestress sreg (Pa) -- used only as the solver's regularisation, not in the physics.
 Mat9 svk_hessian(const RestMetric<double>& m, const double x[3][3], double t, double c, double nu, double sreg);
+
+// Hessian blocks K[i][m] (3x3) with respect to the edge vectors e1, e2 -> node-major 9x9
+// (e_i = x_i - x_0: H_ab = sum_im T_ia T_mb K_im with T_i0 = -1, T_ii = 1).
+Mat9 edge_blocks_to_nodes(const Mat3 K[2][2]);
 
 // Principal values of (1/J) F S F^T (Pa; membrane force per current length / rest thickness).
 void svk_principal(const RestMetric<double>& m, const double x[3][3], double c, double nu, double out[2]);

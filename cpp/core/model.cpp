@@ -10,8 +10,14 @@
 namespace pneuform {
 
 Model::Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vector<char>& fixed_dof, double E,
-             double nu)
-    : nv_(int(rest.rows())), nf_(int(triangles.rows())), E_(E), nu_(nu), c_(E / (1.0 - nu * nu)), tri_(triangles) {
+             double nu, bool wrinkling)
+    : nv_(int(rest.rows())),
+      nf_(int(triangles.rows())),
+      E_(E),
+      nu_(nu),
+      c_(E / (1.0 - nu * nu)),
+      wrinkling_(wrinkling),
+      tri_(triangles) {
   if (int(fixed_dof.size()) != 3 * nv_) throw std::invalid_argument("fixed_dof must have 3 entries per vertex");
   fid_.assign(3 * nv_, -1);
   nfree_ = 0;
@@ -86,12 +92,19 @@ void Model::gather(int e, const double* X, double x[3][3]) const {
 }
 
 double Model::element(int e, const double* X, const Loads& L, double lam, double rint[9], double rext[9],
-                      Mat9* H) const {
+                      Mat9* H, int* state) const {
   double x[3][3];
   gather(e, X, x);
   const double t = L.thickness[e];
-  double Pi = svk_force(metric_[e], x, t, c_, nu_, rint);
-  if (H) *H = svk_hessian(metric_[e], x, t, c_, nu_, 0.0);
+  double Pi;
+  if (wrinkling_) {
+    Pi = relaxed_force(metric_[e], x, t, c_, nu_, rint, state);
+    if (H) *H = relaxed_hessian(metric_[e], x, t, c_, nu_, 0.0);
+  } else {
+    Pi = svk_force(metric_[e], x, t, c_, nu_, rint);
+    if (H) *H = svk_hessian(metric_[e], x, t, c_, nu_, 0.0);
+    if (state) *state = kTaut;
+  }
   std::fill(rext, rext + 9, 0.0);
   const double p = lam * L.pressure;
   if (p != 0.0) {
@@ -125,7 +138,7 @@ double Model::element(int e, const double* X, const Loads& L, double lam, double
 }
 
 double Model::evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eigen::VectorXd& r, double& scale,
-                       double& eabs, bool matrix) {
+                       double& eabs, bool matrix, int* nontaut) {
   Eigen::VectorXd rint = Eigen::VectorXd::Zero(3 * nv_), rext = Eigen::VectorXd::Zero(3 * nv_);
   if (matrix) std::fill(kvals_.begin(), kvals_.end(), 0.0);
   double Pi = 0.0;
@@ -133,8 +146,11 @@ double Model::evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eig
   double fi[9], fe[9];
   Mat9 H;
   const double* X = x.data();
+  if (nontaut) *nontaut = 0;
   for (int e = 0; e < nf_; ++e) {
-    double pe = element(e, X, L, lam, fi, fe, matrix ? &H : nullptr);
+    int state = kTaut;
+    double pe = element(e, X, L, lam, fi, fe, matrix ? &H : nullptr, &state);
+    if (nontaut && state != kTaut) ++*nontaut;
     Pi += pe;
     eabs += std::abs(pe);
     for (int a = 0; a < 3; ++a)
@@ -205,7 +221,10 @@ Triplets Model::sens_thickness(const Eigen::VectorXd& x, const Loads& L) const {
   double xe[3][3], f[9];
   for (int e = 0; e < nf_; ++e) {
     gather(e, x.data(), xe);
-    svk_force(metric_[e], xe, 1.0, c_, nu_, f);
+    if (wrinkling_)
+      relaxed_force(metric_[e], xe, 1.0, c_, nu_, f);
+    else
+      svk_force(metric_[e], xe, 1.0, c_, nu_, f);
     const double w = L.membrane_density * L.gravity * metric_[e].A0 / 3.0;
     for (int j = 0; j < 9; ++j) t.emplace_back(3 * tri_(e, j / 3) + j % 3, e, f[j] + (j % 3 == 2 ? w : 0.0));
   }
@@ -224,7 +243,10 @@ Triplets Model::sens_rest(const Eigen::VectorXd& x, const Loads& L) const {
       for (int a = 0; a < 3; ++a)
         for (int k = 0; k < 3; ++k) X[a][k] = Dual(xrest_(tri_(e, a), k), (3 * a + k == c) ? 1.0 : 0.0);
       RestMetric<Dual> m = rest_metric<Dual>(X);
-      svk_force(m, xe, te, c_, nu_, f);
+      if (wrinkling_)
+        relaxed_force(m, xe, te, c_, nu_, f);
+      else
+        svk_force(m, xe, te, c_, nu_, f);
       const int col = 3 * tri_(e, c / 3) + c % 3;
       for (int j = 0; j < 9; ++j) {
         double v = f[j].d + (j % 3 == 2 ? rho * m.A0.d : 0.0);
@@ -265,11 +287,27 @@ Eigen::MatrixXd Model::principal_stress(const Eigen::VectorXd& x) const {
   double xe[3][3], out[2];
   for (int e = 0; e < nf_; ++e) {
     gather(e, x.data(), xe);
-    svk_principal(metric_[e], xe, c_, nu_, out);
+    if (wrinkling_)
+      relaxed_principal(metric_[e], xe, c_, nu_, out, nullptr, nullptr);
+    else
+      svk_principal(metric_[e], xe, c_, nu_, out);
     s(e, 0) = out[0];
     s(e, 1) = out[1];
   }
   return s;
+}
+
+void Model::tension_state(const Eigen::VectorXd& x, Eigen::VectorXi& state, RowMatX3d& dir) const {
+  state.resize(nf_);
+  dir.setZero(nf_, 3);
+  double xe[3][3], out[2], d[3];
+  for (int e = 0; e < nf_; ++e) {
+    gather(e, x.data(), xe);
+    int s = kTaut;
+    relaxed_principal(metric_[e], xe, c_, nu_, out, &s, d);
+    state[e] = s;
+    for (int k = 0; k < 3; ++k) dir(e, k) = d[k];
+  }
 }
 
 }  // namespace pneuform
@@ -297,10 +335,19 @@ Eigen::VectorXd Model::residual_floor(const Eigen::VectorXd& x, const Loads& L, 
     // (1) rounding of g_ij (edge differences and dot products: a few eps |e_i||e_j|), through the
     // linear map g -> S -> f; each of the three components separately, absolute values summed.
     const double dg[3] = {4.0 * eps * n1 * n1, 4.0 * eps * n1 * n2, 4.0 * eps * n2 * n2};
+    // (the relaxed law is nonlinear in g: its derivative at the current g, by forward mode)
+    const RestMetric<Dual> md{m.G11, m.G12, m.G22, m.a11, m.a12, m.a22, m.A0};
     for (int c = 0; c < 3; ++c) {
       double S[3], W;
-      svk_stress(m, m.G11 + (c == 0 ? 1.0 : 0.0), m.G12 + (c == 1 ? 1.0 : 0.0), m.G22 + (c == 2 ? 1.0 : 0.0), c_, nu_,
-                 S, W);
+      if (wrinkling_) {
+        Dual Sd[3], Wd;
+        relaxed_stress(md, Dual(n1 * n1, c == 0 ? 1.0 : 0.0), Dual(e1.dot(e2), c == 1 ? 1.0 : 0.0),
+                       Dual(n2 * n2, c == 2 ? 1.0 : 0.0), c_, nu_, Sd, Wd);
+        for (int k = 0; k < 3; ++k) S[k] = Sd[k].d;
+      } else {
+        svk_stress(m, m.G11 + (c == 0 ? 1.0 : 0.0), m.G12 + (c == 1 ? 1.0 : 0.0), m.G22 + (c == 2 ? 1.0 : 0.0), c_,
+                   nu_, S, W);
+      }
       for (int k = 0; k < 3; ++k) {
         const double f1 = tA * (S[0] * e1[k] + S[1] * e2[k]), f2 = tA * (S[1] * e1[k] + S[2] * e2[k]);
         fl9[3 + k] += dg[c] * std::abs(f1);
@@ -311,7 +358,10 @@ Eigen::VectorXd Model::residual_floor(const Eigen::VectorXd& x, const Loads& L, 
     // (2) eps x the terms summed into the nodal forces
     {
       double S[3], W;
-      svk_stress(m, n1 * n1, e1.dot(e2), n2 * n2, c_, nu_, S, W);
+      if (wrinkling_)
+        relaxed_stress(m, n1 * n1, e1.dot(e2), n2 * n2, c_, nu_, S, W);
+      else
+        svk_stress(m, n1 * n1, e1.dot(e2), n2 * n2, c_, nu_, S, W);
       for (int k = 0; k < 3; ++k) {
         const double a1 = tA * (std::abs(S[0] * e1[k]) + std::abs(S[1] * e2[k]));
         const double a2 = tA * (std::abs(S[1] * e1[k]) + std::abs(S[2] * e2[k]));

@@ -9,6 +9,7 @@
 
 #include "linalg/cholesky.hpp"
 #include "membrane.hpp"
+#include "tension_field.hpp"
 
 namespace pneuform {
 
@@ -52,13 +53,15 @@ struct SolveStats {
 
 class Model {
  public:
-  Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vector<char>& fixed_dof, double E, double nu);
+  Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vector<char>& fixed_dof, double E, double nu,
+        bool wrinkling = false);
   void set_rest(const RowMatX3d& rest);
 
   int num_vertices() const { return nv_; }
   int num_faces() const { return nf_; }
   int num_free() const { return nfree_; }
   bool rim_fixed() const { return rim_fixed_; }
+  bool wrinkling() const { return wrinkling_; }
 
   // All-dof evaluations (x is the flattened (n,3) array).
   double energy(const Eigen::VectorXd& x, const Loads& L) const;
@@ -68,7 +71,11 @@ class Model {
   Triplets sens_rest(const Eigen::VectorXd& x, const Loads& L) const;
   Eigen::VectorXd sens_pressure(const Eigen::VectorXd& x, const Loads& L) const;
   Eigen::VectorXd sens_area_load(const Eigen::VectorXd& x) const;
-  Eigen::MatrixXd principal_stress(const Eigen::VectorXd& x) const;  // (f,2) Pa
+  Eigen::MatrixXd principal_stress(const Eigen::VectorXd& x) const;  // (f,2) Pa (relaxed when wrinkling)
+  // Tension-field state per face by the mixed criterion (tension_field.hpp), whatever the flag:
+  // 0 taut, 1 wrinkled, 2 slack; dir (f,3): unit tension direction (current configuration) of
+  // the wrinkled faces, zero otherwise.
+  void tension_state(const Eigen::VectorXd& x, Eigen::VectorXi& state, RowMatX3d& dir) const;
   // First-order bound of the round-off error of residual(x) per dof (3n, N) at load factor lam:
   // rounding of the current metric g_ij = e_i.e_j propagated exactly through the element (the
   // CST amplifies it by ~1/h^2 in a sliver of height h, with the cancellations of the nodal
@@ -84,11 +91,11 @@ class Model {
 
  private:
   double element(int e, const double* X, const Loads& L, double lam, double rint[9], double rext[9],
-                 Mat9* H) const;
+                 Mat9* H, int* state = nullptr) const;
   void gather(int e, const double* X, double x[3][3]) const;
   // Residual (3n) and conservative energy; optionally the free tangent values into kvals_.
   double evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eigen::VectorXd& r, double& scale,
-                  double& eabs, bool matrix);
+                  double& eabs, bool matrix, int* nontaut = nullptr);
   void assemble_regulariser(const Loads& L);
   bool factorize(double mu, bool symmetric, SolveStats& st);
   Eigen::VectorXd solve_free(const Eigen::VectorXd& rhs_free, bool transpose);
@@ -98,6 +105,7 @@ class Model {
 
   int nv_, nf_, nfree_;
   double E_, nu_, c_;
+  bool wrinkling_ = false;  // tension-field (relaxed) law instead of plain SVK
   RowMatX3i tri_;
   RowMatX3d xrest_;
   std::vector<RestMetric<double>> metric_;

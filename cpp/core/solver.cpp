@@ -9,6 +9,12 @@
 // out-of-plane stiffness; compression), the step is longer than the model, or the line search
 // fails, mu becomes max(10 mu, 1e-4); after a full step it shrinks tenfold and drops to 0 below
 // 1e-9, so the last iterations are (nearly) pure Newton and converge quadratically.
+// Tension field (wrinkling): a wrinkled face has no stiffness against its lateral strain and a
+// slack face none at all, so the exact tangent is singular wherever the wrinkles are free to
+// form (the relaxed energy is flat along them). While any face is wrinkled or slack mu is kept at
+// least kMuWrinkle = 1e-8 (a prestress of 1e-8 E in the factorised matrix only: the residual and
+// the energy stay exact, so the converged state is exact; Newton's contraction is then of the
+// order of 1e-8 E / (stiffness), quadratic in practice down to the tolerance).
 // Non-conservative loads (follower pressure on a free rim, area load per current area) make the
 // tangent non-symmetric: then it is solved by GMRES preconditioned with the Cholesky factor of its
 // symmetric part (or SparseLU when that part is not positive definite or GMRES stalls) and the
@@ -36,6 +42,7 @@ namespace pneuform {
 namespace {
 constexpr double kFloorFactor = 1.0;  // the floor is already a worst-case bound
 constexpr double kFloorMax = 1e-3;    // a floor above 1e-3 x the force scale: the residual is unresolvable
+constexpr double kMuWrinkle = 1e-8;   // least regularisation while a face is wrinkled or slack
 double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -190,8 +197,10 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
   its = 0;
   for (;;) {
     double t0 = now();
-    double Pi = evaluate(x, L, lam, r, scale, eabs, true);
+    int nontaut = 0;
+    double Pi = evaluate(x, L, lam, r, scale, eabs, true, &nontaut);
     st.t_assembly += now() - t0;
+    if (wrinkling_ && nontaut > 0) mu = std::max(mu, kMuWrinkle);
     const double rn = free_norm_inf(r);
     st.residual_history.push_back(rn);
     st.residual = rn;
@@ -219,7 +228,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
       if (!d.allFinite() || d.lpNorm<Eigen::Infinity>() > cap) continue;
       if (stagnant && d.lpNorm<Eigen::Infinity>() <= step_negligible * cap) {
         stagnant = false;  // estimate the floor once per iteration
-        if (mu > 0.0 && factorize(0.0, sym, st)) {  // near the solution: pure Newton from here on
+        if (mu > 0.0 && !(wrinkling_ && nontaut > 0) && factorize(0.0, sym, st)) {  // near the solution: pure Newton
           double t3 = now();
           Eigen::VectorXd d0 = -solve_free(rf, false);
           st.t_solve += now() - t3;
@@ -339,12 +348,16 @@ Eigen::VectorXd Model::adjoint(const Eigen::VectorXd& rhs) {
   if (!state_factored_) {
     Eigen::VectorXd r;
     double scale, eabs;
-    evaluate(xstate_, lstate_, 1.0, r, scale, eabs, true);
+    int nontaut = 0;
+    evaluate(xstate_, lstate_, 1.0, r, scale, eabs, true, &nontaut);
     SolveStats st;
-    if (!factorize(0.0, lstate_.conservative(), st)) {
+    // with wrinkled or slack faces the exact tangent is singular along the free wrinkles: the
+    // adjoint uses the regularised tangent the solver converged with (K + kMuWrinkle E R)
+    const double mu = nontaut > 0 ? kMuWrinkle : 0.0;
+    if (!factorize(mu, lstate_.conservative(), st)) {
       // symmetric but not positive definite (a converged state may be unstable): LU still
       // solves a nonsingular system
-      if (!lstate_.conservative() || !factorize(0.0, false, st))
+      if (!lstate_.conservative() || !factorize(mu, false, st))
         throw std::runtime_error("adjoint: the tangent at the converged state is singular");
     }
     state_factored_ = true;
