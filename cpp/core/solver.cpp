@@ -244,7 +244,11 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
         const double floor = free_norm_inf(fl);
         if (below) {
           st.residual_floor = floor;
-          if (floor > kFloorMax * scale) return false;  // at the floor, but the floor is too coarse
+          // at the floor, but the floor is too coarse. With wrinkling the forces themselves can
+          // vanish (a slack membrane, faces at the wrinkled | slack boundary): the force scale is
+          // then at least that of a strain sqrt(eps) (the solver's negligible step) over the model
+          const double fscale = wrinkling_ ? std::max(scale, E_ * L.thickness.maxCoeff() * size_ * step_negligible) : scale;
+          if (floor > kFloorMax * fscale) return false;
           st.criterion = "round-off floor";
           return true;
         }

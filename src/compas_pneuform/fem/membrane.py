@@ -4,6 +4,17 @@ The membrane is discretised by linear (constant-strain) triangles in total Lagra
 an isotropic St. Venant-Kirchhoff plane-stress law, a thickness per face and a rest (unstressed)
 shape given by rest vertex positions. Units are SI: m, Pa, N, kg/m^3.
 
+Tension field (``wrinkling=True``): a membrane carries no compression. The relaxed energy of
+the St. Venant-Kirchhoff law (Pipkin 1986, Steigmann 1990) classifies each face by its principal
+Green strains ``E1 >= E2`` (mixed criterion): *taut* when the minor principal stress is positive
+(``E2 > -nu E1``, plain SVK), *wrinkled* when it would not be but ``E1 > 0`` (uniaxial tension
+``S = E E1 n1 n1``, energy ``E E1^2 / 2`` per rest volume), *slack* when ``E1 <= 0`` (no stress).
+The energy is C1; its tangent is exact in each state (with the implicit derivative of the free
+wrinkle strain). A wrinkled face has no stiffness against its lateral strain and a slack one none
+at all, so while any face is not taut the solver keeps ``mu >= 1e-8`` (only in the factorised
+matrix; residual, energy and the converged state are exact) and the adjoint solves with that same
+regularised tangent. With ``wrinkling=False`` (default) the law is plain SVK.
+
 Loads (each only computed when non-zero):
 
 * ``pressure`` (Pa): follower air pressure along the right-hand normal of ``triangles``. When
@@ -76,7 +87,8 @@ class MembraneResult(NamedTuple):
         Accepted load steps (1 when the full load converged at once).
     stress : (f, 2) ndarray
         Principal values of ``F S F^T / J`` per face (Pa): membrane force per current length
-        divided by the rest thickness (true Cauchy stress if the thickness were unchanged).
+        divided by the rest thickness (true Cauchy stress if the thickness were unchanged); the
+        relaxed stresses (no compression) with ``wrinkling=True``.
     membrane_forces : (f, 2) ndarray
         Principal membrane forces per face (N/m), ``stress * thickness``.
     reactions : (n, 3) ndarray
@@ -88,7 +100,10 @@ class MembraneResult(NamedTuple):
     info : dict
         Details: ``criterion`` ("tolerance", "round-off floor" or "not converged"),
         ``residual_floor`` (N), step iterations, load factors, factorisations, regularisation
-        history, timings.
+        history, timings. With ``wrinkling=True`` also the tension field of the final state:
+        ``state`` (f,) int (0 taut, 1 wrinkled, 2 slack), ``wrinkle_direction`` (f, 3) unit
+        tension direction of the wrinkled faces in the deformed configuration (zero otherwise),
+        ``wrinkled_area_ratio`` and ``slack_area_ratio`` (fractions of the rest area).
     """
 
     vertices: np.ndarray
@@ -138,6 +153,9 @@ class MembraneModel:
     pressure_model : {"auto", "volume", "follower"}
         How pressure is applied (see the module docstring). "auto" uses the volume potential
         when every rim vertex is fully fixed, else the per-face follower load.
+    wrinkling : bool
+        Tension-field (relaxed SVK) membrane that carries no compression (see the module
+        docstring); False: plain St. Venant-Kirchhoff.
 
     Examples
     --------
@@ -152,7 +170,7 @@ class MembraneModel:
     (True, True)
     """
 
-    def __init__(self, *, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto"):
+    def __init__(self, *, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto", wrinkling=False):
         rest = _array(rest_vertices, (None, 3), "rest_vertices")
         n = len(rest)
         tris = _array(triangles, (None, 3), "triangles", dtype=np.int64)
@@ -170,6 +188,8 @@ class MembraneModel:
             raise InputError(f"E must be a positive modulus in Pa, got {E}")
         if not (np.isfinite(nu) and -1.0 < nu < 0.5):
             raise InputError(f"nu must lie in (-1, 0.5), got {nu}")
+        if not isinstance(wrinkling, (bool, np.bool_)):
+            raise InputError(f"wrinkling must be True or False, got {wrinkling!r}")
         if pressure_model not in ("auto", "volume", "follower"):
             raise InputError(f"pressure_model must be 'auto', 'volume' or 'follower', got {pressure_model!r}")
         mask = np.zeros((n, 3), dtype=bool)
@@ -177,7 +197,7 @@ class MembraneModel:
         if fixed_dofs is not None:
             mask |= _array(fixed_dofs, (n, 3), "fixed_dofs", dtype=bool)
         try:
-            self._core = _core.Model(rest, tris.astype(np.int32), mask, float(E), float(nu))
+            self._core = _core.Model(rest, tris.astype(np.int32), mask, float(E), float(nu), wrinkling=bool(wrinkling))
         except ValueError as e:
             raise InputError(str(e)) from None
         self.rest_vertices = rest
@@ -187,6 +207,7 @@ class MembraneModel:
         self.E = float(E)
         self.nu = float(nu)
         self.pressure_model = pressure_model
+        self.wrinkling = bool(wrinkling)
         self.follower = pressure_model == "follower" or (pressure_model == "auto" and not self._core.rim_fixed)
         self._last = None
 
@@ -203,6 +224,36 @@ class MembraneModel:
             raise InputError(str(e)) from None
         self.rest_vertices = rest
         self._last = None
+
+    def rest_areas(self):
+        """Rest area of every face (f,), m^2."""
+        X = self.rest_vertices[self.triangles]
+        return 0.5 * np.linalg.norm(np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]), axis=1)
+
+    def tension_state(self, x):
+        """Tension-field state of every face at positions ``x`` (n, 3), by the mixed criterion.
+
+        Computed from the strains whatever ``wrinkling`` is (with plain SVK it tells which faces
+        would wrinkle).
+
+        Returns
+        -------
+        dict
+            ``state`` (f,) int: 0 taut, 1 wrinkled, 2 slack; ``wrinkle_direction`` (f, 3): unit
+            tension direction of the wrinkled faces in the deformed configuration, zero
+            otherwise; ``wrinkled_area_ratio``, ``slack_area_ratio``: their fractions of the
+            rest area.
+        """
+        state, direction = self._core.tension_state(self._x(x))
+        state = np.asarray(state, dtype=np.int64)
+        area = self.rest_areas()
+        total = float(area.sum())
+        return {
+            "state": state,
+            "wrinkle_direction": np.asarray(direction),
+            "wrinkled_area_ratio": float(area[state == 1].sum() / total),
+            "slack_area_ratio": float(area[state == 2].sum() / total),
+        }
 
     # -- loads and states ---------------------------------------------------------------------
     def _loads(self, thickness, pressure=0.0, area_load=0.0, membrane_density=0.0, point_loads=None, follower=None):
@@ -298,6 +349,8 @@ class MembraneModel:
         r = self._core.residual(x, true_loads).reshape(-1, 3)
         reactions = np.where(self.fixed_mask, r, 0.0)
         stress = self._core.principal_stress(x)
+        if self.wrinkling:
+            info.update(self.tension_state(x))
         self._last = (x, loads) if info["converged"] else None
         res = MembraneResult(
             vertices=x,
@@ -394,7 +447,9 @@ class MembraneModel:
         return self._core.adjoint(b).reshape(-1, 3)
 
 
-def simulate_membrane(*, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto", **solve_kwargs):
+def simulate_membrane(
+    *, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto", wrinkling=False, **solve_kwargs
+):
     """One-shot twin of :class:`MembraneModel` ``.solve``: build the model and solve once.
 
     Parameters are those of :class:`MembraneModel` and :meth:`MembraneModel.solve`.
@@ -414,6 +469,13 @@ def simulate_membrane(*, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None
     (True, 1)
     """
     model = MembraneModel(
-        rest_vertices=rest_vertices, triangles=triangles, fixed=fixed, E=E, nu=nu, fixed_dofs=fixed_dofs, pressure_model=pressure_model
+        rest_vertices=rest_vertices,
+        triangles=triangles,
+        fixed=fixed,
+        E=E,
+        nu=nu,
+        fixed_dofs=fixed_dofs,
+        pressure_model=pressure_model,
+        wrinkling=wrinkling,
     )
     return model.solve(**solve_kwargs)
