@@ -10,8 +10,16 @@ SurfaceLoadCondition3D3N pressure and a Newton-Raphson strategy) runs on the sam
 same run (in a subprocess, so that its OpenMP threads do not load our timings) and the ratios
 are printed.
 
-Usage: python benchmarks/bench_membrane.py [--sizes 13 41 91] [--kratos-limit 300]
-(sizes are numbers of rings; 6 r^2 triangles).
+Then the tension-field membrane (``wrinkling=True``) at about 10k triangles: the Hencky disc
+(taut everywhere: the same answer, the cost of the relaxed law alone) with wrinkling on and off,
+and a case that wrinkles: a 1 m square, E = 1 MPa, nu = 0.3, 1 mm, its edges pulled 5 % in x and
+pushed in 2 % in y, inflated by 20 Pa (a taut centre, wrinkled bands along the pushed edges).
+Plain SVK on that case carries compression and has no stable equilibrium (its Newton fails, which
+is printed), so its wrinkling time is set against the plain solve of its taut twin (the same
+square with the y edges held, not pushed in).
+
+Usage: python benchmarks/bench_membrane.py [--sizes 13 41 91] [--kratos-limit 300] [--wrinkling-grid 71]
+(sizes are numbers of rings; 6 r^2 triangles; the wrinkling square has 2 g^2 triangles).
 """
 
 import argparse
@@ -69,6 +77,80 @@ def run_ours(V, T, rim, p):
         conc_time=conc.time_s,
         w0=res.vertices[0, 2],
         converged=res.converged and near.converged and conc.converged,
+    )
+
+
+def square(n, a=1.0):
+    """Structured n x n square of side a (m) with alternating diagonals; returns V, T, rim."""
+    s = np.linspace(-a / 2, a / 2, n + 1)
+    X, Y = np.meshgrid(s, s, indexing="ij")
+    V = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
+    T = []
+    for i in range(n):
+        for j in range(n):
+            p, q, r, t = i * (n + 1) + j, (i + 1) * (n + 1) + j, (i + 1) * (n + 1) + j + 1, i * (n + 1) + j + 1
+            T += [[p, q, r], [p, r, t]] if (i + j) % 2 == 0 else [[p, q, t], [q, r, t]]
+    rim = np.where((np.abs(V[:, 0]) > a / 2 * (1 - 1e-9)) | (np.abs(V[:, 1]) > a / 2 * (1 - 1e-9)))[0]
+    return V, np.array(T), rim
+
+
+def timed_solve(V, T, rim, wrinkling, repeat=3, **solve):
+    """Set-up and solve from the rest state; the best of `repeat` runs (the machine is shared)."""
+    elapsed = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=NU, wrinkling=wrinkling)
+        res = model.solve(thickness=H, raise_on_failure=False, **solve)
+        elapsed = min(elapsed, time.perf_counter() - t0)
+    state = model.tension_state(res.vertices)
+    return dict(
+        time=elapsed,
+        iterations=res.iterations,
+        factorizations=res.info["factorizations"],
+        converged=res.converged,
+        wrinkled=state["wrinkled_area_ratio"],
+        slack=state["slack_area_ratio"],
+        min_stress=float(res.stress[:, 1].min()),
+        vertices=res.vertices,
+    )
+
+
+def bench_wrinkling(rings, grid):
+    print("\nTension field (wrinkling=True) against plain SVK, times in s (set-up + solve, best of 3)", flush=True)
+    print(
+        f"{'case':<34} {'triangles':>9} {'wrinkling':>9} {'time':>7} {'Newton':>6} {'#fact':>5} "
+        f"{'wrinkled':>8} {'slack':>6} {'min s2 Pa':>10} {'converged':>9}",
+        flush=True,
+    )
+
+    def row(name, ntri, wr, o):
+        print(
+            f"{name:<34} {ntri:>9} {str(wr):>9} {o['time']:>7.3f} {o['iterations']:>6} {o['factorizations']:>5} "
+            f"{o['wrinkled']:>8.3f} {o['slack']:>6.3f} {o['min_stress']:>10.4g} {str(o['converged']):>9}",
+            flush=True,
+        )
+
+    V, T, rim = disc(A, rings)
+    p = LOAD * E * H / A
+    off = timed_solve(V, T, rim, False, pressure=p)
+    on = timed_solve(V, T, rim, True, pressure=p)
+    row("Hencky disc (taut)", len(T), False, off)
+    row("Hencky disc (taut)", len(T), True, on)
+    V, T, rim = square(grid)
+    pushed = V[rim] * [1.05, 0.98, 1.0]
+    held = V[rim] * [1.05, 1.0, 1.0]
+    twin = timed_solve(V, T, rim, False, pressure=20.0, fixed_positions=held)
+    # (one attempt of 50 Newton iterations without load stepping: it does not converge)
+    plain = timed_solve(V, T, rim, False, repeat=1, pressure=20.0, fixed_positions=pushed, maxiter=50, load_stepping=False)
+    wr = timed_solve(V, T, rim, True, pressure=20.0, fixed_positions=pushed)
+    row("square, y held (taut twin)", len(T), False, twin)
+    row("square, y pushed in 2 % (wrinkles)", len(T), False, plain)
+    row("square, y pushed in 2 % (wrinkles)", len(T), True, wr)
+    print(
+        f"ratio wrinkling / plain: Hencky disc {on['time'] / off['time']:.2f}x "
+        f"(same answer: max |dx| = {np.abs(on['vertices'] - off['vertices']).max():.1e} m); "
+        f"wrinkling square / plain taut twin {wr['time'] / twin['time']:.2f}x (goal <= 1.5x)",
+        flush=True,
     )
 
 
@@ -148,6 +230,9 @@ def main():
     ap.add_argument("--sizes", type=int, nargs="+", default=[13, 41, 91], help="rings of the disc meshes")
     ap.add_argument("--kratos-limit", type=float, default=300.0, help="skip Kratos on larger meshes once a run took longer (s)")
     ap.add_argument("--no-kratos", action="store_true")
+    ap.add_argument("--wrinkling-rings", type=int, default=41, help="rings of the disc of the wrinkling comparison")
+    ap.add_argument("--wrinkling-grid", type=int, default=71, help="divisions of the square of the wrinkling comparison")
+    ap.add_argument("--no-wrinkling", action="store_true")
     ap.add_argument("--kratos-worker", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.kratos_worker:
@@ -198,6 +283,8 @@ def main():
         print(line, flush=True)
     if not have_kratos:
         print("(no Kratos comparison: --no-kratos, or KratosMultiphysics + KratosStructuralMechanicsApplication not installed)")
+    if not args.no_wrinkling:
+        bench_wrinkling(args.wrinkling_rings, args.wrinkling_grid)
 
 
 if __name__ == "__main__":
