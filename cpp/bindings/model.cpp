@@ -1,9 +1,43 @@
 // Bindings of the membrane model: loads, model evaluations, solver, adjoint (cpp/core/).
+#include <optional>
+
 #include "bindings/common.hpp"
 
 namespace pneuform_bindings {
 
 namespace {
+
+using RowMatX2i = Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor>;
+
+// Cable design values: one EA (N) and one rest length (m) per cable, positive and finite.
+void check_cable_loads(const Model& m, const Loads& L) {
+  const int nc = m.num_cables();
+  require(L.cable_EA.size() == nc, "cable_EA must have one value per cable (" + std::to_string(nc) + "), got " +
+                                       std::to_string(L.cable_EA.size()));
+  require(L.cable_rest_length.size() == nc, "cable_rest_length must have one value per cable (" +
+                                                std::to_string(nc) + "), got " +
+                                                std::to_string(L.cable_rest_length.size()));
+  for (int c = 0; c < nc; ++c) {
+    require(std::isfinite(L.cable_EA[c]) && L.cable_EA[c] > 0,
+            "cable_EA of cable " + std::to_string(c) + " must be positive and finite (N), got " +
+                std::to_string(L.cable_EA[c]));
+    require(std::isfinite(L.cable_rest_length[c]) && L.cable_rest_length[c] > 0,
+            "cable_rest_length of cable " + std::to_string(c) + " must be positive and finite (m), got " +
+                std::to_string(L.cable_rest_length[c]));
+  }
+}
+
+// Cable connectivity: vertex pairs in range, two distinct vertices.
+void check_cables(const RowMatX2i& cables, int n) {
+  for (int c = 0; c < cables.rows(); ++c) {
+    for (int a = 0; a < 2; ++a)
+      require(cables(c, a) >= 0 && cables(c, a) < n,
+              "cables[" + std::to_string(c) + "][" + std::to_string(a) + "] = " + std::to_string(cables(c, a)) +
+                  " is out of range 0.." + std::to_string(n - 1));
+    require(cables(c, 0) != cables(c, 1),
+            "cables[" + std::to_string(c) + "] joins vertex " + std::to_string(cables(c, 0)) + " to itself");
+  }
+}
 
 void check_loads(const Model& m, const Loads& L) {
   require(L.thickness.size() == m.num_faces(),
@@ -18,6 +52,7 @@ void check_loads(const Model& m, const Loads& L) {
   require(L.point_loads.size() == 0 || L.point_loads.size() == 3 * m.num_vertices(),
           "point_loads must have shape (n, 3)");
   require(L.point_loads.allFinite(), "point_loads contains NaN or inf");
+  check_cable_loads(m, L);
 }
 
 py::tuple triplets(const Triplets& t) {
@@ -36,8 +71,12 @@ py::tuple triplets(const Triplets& t) {
 void bind_model(py::module_& m) {
   py::class_<Loads>(m, "Loads")
       .def(py::init([](const Eigen::VectorXd& thickness, double pressure, double area_load, double membrane_density,
-                       double gravity, const RowMatX3d& point_loads, bool follower) {
+                       double gravity, const RowMatX3d& point_loads, bool follower,
+                       const std::optional<Eigen::VectorXd>& cable_EA,
+                       const std::optional<Eigen::VectorXd>& cable_rest_length) {
              Loads L;
+             if (cable_EA) L.cable_EA = *cable_EA;
+             if (cable_rest_length) L.cable_rest_length = *cable_rest_length;
              L.thickness = thickness;
              L.pressure = pressure;
              L.area_load = area_load;
@@ -49,16 +88,19 @@ void bind_model(py::module_& m) {
            }),
            py::kw_only(), py::arg("thickness"), py::arg("pressure") = 0.0, py::arg("area_load") = 0.0,
            py::arg("membrane_density") = 0.0, py::arg("gravity") = 9.81, py::arg("point_loads") = RowMatX3d(0, 3),
-           py::arg("follower") = false)
+           py::arg("follower") = false, py::arg("cable_EA") = py::none(), py::arg("cable_rest_length") = py::none())
       .def_property_readonly("conservative", &Loads::conservative);
 
   py::class_<Model>(m, "Model")
       .def(py::init([](const RowMatX3d& rest, const RowMatX3i& triangles,
-                       Eigen::Matrix<bool, Eigen::Dynamic, 3, Eigen::RowMajor> fixed, double E, double nu) {
+                       Eigen::Matrix<bool, Eigen::Dynamic, 3, Eigen::RowMajor> fixed, double E, double nu,
+                       const std::optional<RowMatX2i>& cables) {
              const int n = int(rest.rows());
              require(n > 0, "rest_vertices is empty");
              require(rest.allFinite(), "rest_vertices contains NaN or inf");
-             require(triangles.rows() > 0, "triangles is empty");
+             const RowMatX2i cab = cables ? *cables : RowMatX2i(0, 2);
+             require(triangles.rows() > 0 || cab.rows() > 0, "the model has neither triangles nor cables");
+             check_cables(cab, n);
              for (int e = 0; e < triangles.rows(); ++e)
                for (int a = 0; a < 3; ++a)
                  require(triangles(e, a) >= 0 && triangles(e, a) < n,
@@ -70,9 +112,12 @@ void bind_model(py::module_& m) {
              std::vector<char> fd(3 * n);
              for (int i = 0; i < n; ++i)
                for (int k = 0; k < 3; ++k) fd[3 * i + k] = fixed(i, k);
-             return new Model(rest, triangles, fd, E, nu);
+             // wrinkling flag: goes before cables
+             return new Model(rest, triangles, fd, E, nu, Eigen::MatrixX2i(cab));
            }),
-           py::arg("rest_vertices"), py::arg("triangles"), py::arg("fixed_dofs"), py::arg("E"), py::arg("nu"))
+           py::arg("rest_vertices"), py::arg("triangles"), py::arg("fixed_dofs"), py::arg("E"), py::arg("nu"),
+           py::arg("cables") = py::none())
+      .def_property_readonly("num_cables", &Model::num_cables)
       .def_property_readonly("num_vertices", &Model::num_vertices)
       .def_property_readonly("num_faces", &Model::num_faces)
       .def_property_readonly("num_free", &Model::num_free)
@@ -113,6 +158,26 @@ void bind_model(py::module_& m) {
       .def("sens_area_load", [](const Model& M, const RowMatX3d& x) {
         check_rows(x, M.num_vertices(), "x");
         return M.sens_area_load(flat(x));
+      })
+      .def("sens_cable_EA", [](const Model& M, const RowMatX3d& x, const Loads& L) {
+        check_rows(x, M.num_vertices(), "x");
+        check_loads(M, L);
+        return triplets(M.sens_cable_EA(flat(x), L));
+      })
+      .def("sens_cable_rest_length", [](const Model& M, const RowMatX3d& x, const Loads& L) {
+        check_rows(x, M.num_vertices(), "x");
+        check_loads(M, L);
+        return triplets(M.sens_cable_rest_length(flat(x), L));
+      })
+      .def("cable_forces", [](const Model& M, const RowMatX3d& x, const Loads& L) {
+        check_rows(x, M.num_vertices(), "x");
+        check_loads(M, L);
+        return M.cable_forces(flat(x), L);
+      })
+      .def("cable_state", [](const Model& M, const RowMatX3d& x, const Loads& L) {
+        check_rows(x, M.num_vertices(), "x");
+        check_loads(M, L);
+        return M.cable_state(flat(x), L);
       })
       .def("residual_floor", [](const Model& M, const RowMatX3d& x, const Loads& L) {
         check_rows(x, M.num_vertices(), "x");

@@ -10,9 +10,10 @@
 namespace pneuform {
 
 Model::Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vector<char>& fixed_dof, double E,
-             double nu)
+             double nu, const Eigen::MatrixX2i& cables)
     : nv_(int(rest.rows())), nf_(int(triangles.rows())), E_(E), nu_(nu), c_(E / (1.0 - nu * nu)), tri_(triangles) {
   if (int(fixed_dof.size()) != 3 * nv_) throw std::invalid_argument("fixed_dof must have 3 entries per vertex");
+  init_cables(cables);
   fid_.assign(3 * nv_, -1);
   nfree_ = 0;
   for (int i = 0; i < 3 * nv_; ++i)
@@ -40,6 +41,7 @@ Model::Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vecto
         int i = fid_[3 * tri_(e, r / 3) + r % 3], j = fid_[3 * tri_(e, c / 3) + c % 3];
         if (i >= 0 && j >= 0) trip.emplace_back(i, j, 1.0);
       }
+  cable_pattern(trip);
   K_.resize(nfree_, nfree_);
   K_.setFromTriplets(trip.begin(), trip.end());
   K_.makeCompressed();
@@ -54,6 +56,7 @@ Model::Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vecto
         const int* p = std::lower_bound(inner + outer[j], inner + outer[j + 1], i);
         pos_[size_t(e) * 81 + r * 9 + c] = int(p - inner);
       }
+  cable_positions();
   tpos_.resize(K_.nonZeros());
   for (int j = 0; j < nfree_; ++j)
     for (int q = outer[j]; q < outer[j + 1]; ++q) {
@@ -149,6 +152,7 @@ double Model::evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eig
           if (p[rr * 9 + c] >= 0) kvals_[p[rr * 9 + c]] += H(rr, c);
     }
   }
+  Pi += add_cables(X, L, rint, &eabs, matrix ? kvals_.data() : nullptr, nullptr);
   if (L.point_loads.size() == 3 * nv_) {
     rext -= lam * L.point_loads;
     double w = lam * L.point_loads.dot(x);
@@ -170,6 +174,8 @@ double Model::free_norm_inf(const Eigen::VectorXd& r) const {
 double Model::energy(const Eigen::VectorXd& x, const Loads& L) const {
   double fi[9], fe[9], Pi = 0.0;
   for (int e = 0; e < nf_; ++e) Pi += element(e, x.data(), L, 1.0, fi, fe, nullptr);
+  Eigen::VectorXd rc = Eigen::VectorXd::Zero(3 * nv_);
+  Pi += add_cables(x.data(), L, rc, nullptr, nullptr, nullptr);
   if (L.point_loads.size() == 3 * nv_) Pi -= L.point_loads.dot(x);
   return Pi;
 }
@@ -181,6 +187,7 @@ Eigen::VectorXd Model::residual(const Eigen::VectorXd& x, const Loads& L) const 
     element(e, x.data(), L, 1.0, fi, fe, nullptr);
     for (int j = 0; j < 9; ++j) r[3 * tri_(e, j / 3) + j % 3] += fi[j] + fe[j];
   }
+  add_cables(x.data(), L, r, nullptr, nullptr, nullptr);
   if (L.point_loads.size() == 3 * nv_) r -= L.point_loads;
   return r;
 }
@@ -196,6 +203,8 @@ Triplets Model::tangent(const Eigen::VectorXd& x, const Loads& L) const {
       for (int c = 0; c < 9; ++c)
         t.emplace_back(3 * tri_(e, rr / 3) + rr % 3, 3 * tri_(e, c / 3) + c % 3, H(rr, c));
   }
+  Eigen::VectorXd rc = Eigen::VectorXd::Zero(3 * nv_);
+  add_cables(x.data(), L, rc, nullptr, nullptr, &t);
   return t;
 }
 
@@ -343,8 +352,162 @@ Eigen::VectorXd Model::residual_floor(const Eigen::VectorXd& x, const Loads& L, 
     for (int a = 0; a < 3; ++a)
       for (int k = 0; k < 3; ++k) fl[3 * tri_(e, a) + k] += fl9[3 * a + k];
   }
+  cable_floor(X, L, fl);
   if (L.point_loads.size() == 3 * nv_) fl += 4.0 * eps * std::abs(lam) * L.point_loads.cwiseAbs();
   return fl;
+}
+
+}  // namespace pneuform
+
+// ---------------------------------------------------------------------------------------------
+// Cables (cable.hpp): tension-only two-node elements in the same pattern as the triangles.
+// ---------------------------------------------------------------------------------------------
+namespace pneuform {
+
+void Model::init_cables(const Eigen::MatrixX2i& cables) {
+  nc_ = int(cables.rows());
+  cab_ = cables;
+  for (int c = 0; c < nc_; ++c) {
+    for (int a = 0; a < 2; ++a)
+      if (cab_(c, a) < 0 || cab_(c, a) >= nv_)
+        throw std::invalid_argument("cable " + std::to_string(c) + ": vertex " + std::to_string(cab_(c, a)) +
+                                    " is out of range 0.." + std::to_string(nv_ - 1));
+    if (cab_(c, 0) == cab_(c, 1))
+      throw std::invalid_argument("cable " + std::to_string(c) + " joins vertex " + std::to_string(cab_(c, 0)) +
+                                  " to itself");
+  }
+}
+
+void Model::cable_pattern(std::vector<Eigen::Triplet<double>>& trip) const {
+  for (int c = 0; c < nc_; ++c)
+    for (int r = 0; r < 6; ++r)
+      for (int q = 0; q < 6; ++q) {
+        int i = fid_[3 * cab_(c, r / 3) + r % 3], j = fid_[3 * cab_(c, q / 3) + q % 3];
+        if (i >= 0 && j >= 0) trip.emplace_back(i, j, 1.0);
+      }
+}
+
+void Model::cable_positions() {
+  cpos_.assign(size_t(nc_) * 36, -1);
+  const int* outer = K_.outerIndexPtr();
+  const int* inner = K_.innerIndexPtr();
+  for (int c = 0; c < nc_; ++c)
+    for (int r = 0; r < 6; ++r)
+      for (int q = 0; q < 6; ++q) {
+        int i = fid_[3 * cab_(c, r / 3) + r % 3], j = fid_[3 * cab_(c, q / 3) + q % 3];
+        if (i < 0 || j < 0) continue;
+        const int* p = std::lower_bound(inner + outer[j], inner + outer[j + 1], i);
+        cpos_[size_t(c) * 36 + r * 6 + q] = int(p - inner);
+      }
+}
+
+void Model::cable_ends(int c, const double* X, double x0[3], double x1[3]) const {
+  for (int k = 0; k < 3; ++k) {
+    x0[k] = X[3 * cab_(c, 0) + k];
+    x1[k] = X[3 * cab_(c, 1) + k];
+  }
+}
+
+double Model::add_cables(const double* X, const Loads& L, Eigen::VectorXd& r, double* eabs, double* kv,
+                         Triplets* t) const {
+  double Pi = 0.0, x0[3], x1[3], f[6];
+  Mat6 H;
+  const bool matrix = kv || t;
+  for (int c = 0; c < nc_; ++c) {
+    cable_ends(c, X, x0, x1);
+    const double w = cable_element(x0, x1, L.cable_EA[c], L.cable_rest_length[c], f, matrix ? &H : nullptr);
+    Pi += w;
+    if (eabs) *eabs += std::abs(w);
+    for (int j = 0; j < 6; ++j) r[3 * cab_(c, j / 3) + j % 3] += f[j];
+    if (kv) {
+      const int* p = &cpos_[size_t(c) * 36];
+      for (int rr = 0; rr < 6; ++rr)
+        for (int q = 0; q < 6; ++q)
+          if (p[rr * 6 + q] >= 0) kv[p[rr * 6 + q]] += H(rr, q);
+    }
+    if (t)
+      for (int rr = 0; rr < 6; ++rr)
+        for (int q = 0; q < 6; ++q)
+          t->emplace_back(3 * cab_(c, rr / 3) + rr % 3, 3 * cab_(c, q / 3) + q % 3, H(rr, q));
+  }
+  return Pi;
+}
+
+Triplets Model::sens_cable_EA(const Eigen::VectorXd& x, const Loads& L) const {
+  Triplets t;
+  t.reserve(size_t(nc_) * 6);
+  double x0[3], x1[3], dEA[6], dl0[6];
+  for (int c = 0; c < nc_; ++c) {
+    cable_ends(c, x.data(), x0, x1);
+    cable_sens(x0, x1, L.cable_EA[c], L.cable_rest_length[c], dEA, dl0);
+    for (int j = 0; j < 6; ++j) t.emplace_back(3 * cab_(c, j / 3) + j % 3, c, dEA[j]);
+  }
+  return t;
+}
+
+Triplets Model::sens_cable_rest_length(const Eigen::VectorXd& x, const Loads& L) const {
+  Triplets t;
+  t.reserve(size_t(nc_) * 6);
+  double x0[3], x1[3], dEA[6], dl0[6];
+  for (int c = 0; c < nc_; ++c) {
+    cable_ends(c, x.data(), x0, x1);
+    cable_sens(x0, x1, L.cable_EA[c], L.cable_rest_length[c], dEA, dl0);
+    for (int j = 0; j < 6; ++j) t.emplace_back(3 * cab_(c, j / 3) + j % 3, c, dl0[j]);
+  }
+  return t;
+}
+
+Eigen::VectorXd Model::cable_forces(const Eigen::VectorXd& x, const Loads& L) const {
+  Eigen::VectorXd N(nc_);
+  double x0[3], x1[3];
+  for (int c = 0; c < nc_; ++c) {
+    cable_ends(c, x.data(), x0, x1);
+    N[c] = cable_force(x0, x1, L.cable_EA[c], L.cable_rest_length[c], nullptr);
+  }
+  return N;
+}
+
+Eigen::VectorXi Model::cable_state(const Eigen::VectorXd& x, const Loads& L) const {
+  Eigen::VectorXi s(nc_);
+  double x0[3], x1[3];
+  for (int c = 0; c < nc_; ++c) {
+    cable_ends(c, x.data(), x0, x1);
+    cable_force(x0, x1, L.cable_EA[c], L.cable_rest_length[c], &s[c]);
+  }
+  return s;
+}
+
+// Regulariser of the solver (solver.cpp): the geometric stiffness of a tension mu EA in every cable
+// (mu the regularisation strain, the same as the triangles' prestress mu E), scaled by 1/E as
+// rvals_ is: EA / (E l0) [I -I; -I I]. It makes slack cables and the vertices they hold solvable.
+void Model::cable_regulariser(const Loads& L) {
+  for (int c = 0; c < nc_; ++c) {
+    const double w = L.cable_EA[c] / (E_ * L.cable_rest_length[c]);
+    const int* p = &cpos_[size_t(c) * 36];
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b)
+        for (int k = 0; k < 3; ++k) {
+          const int q = p[(3 * a + k) * 6 + 3 * b + k];
+          if (q >= 0) rvals_[q] += (a == b ? w : -w);
+        }
+  }
+}
+
+// Round-off bound of the cable forces (added to residual_floor): eps x the summed terms and the
+// stiffness times the spacing of representable positions, as for the triangles.
+void Model::cable_floor(const double* X, const Loads& L, Eigen::VectorXd& fl) const {
+  const double eps = std::numeric_limits<double>::epsilon();
+  double x0[3], x1[3], f[6];
+  Mat6 H;
+  for (int c = 0; c < nc_; ++c) {
+    cable_ends(c, X, x0, x1);
+    cable_element(x0, x1, L.cable_EA[c], L.cable_rest_length[c], f, &H);
+    for (int r = 0; r < 6; ++r) {
+      double s = 0.0;
+      for (int q = 0; q < 6; ++q) s += std::abs(H(r, q)) * std::abs(q < 3 ? x0[q] : x1[q - 3]);
+      fl[3 * cab_(c, r / 3) + r % 3] += 4.0 * eps * std::abs(f[r]) + eps * s;
+    }
+  }
 }
 
 }  // namespace pneuform

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "linalg/cholesky.hpp"
+#include "cable.hpp"
 #include "membrane.hpp"
 
 namespace pneuform {
@@ -26,6 +27,8 @@ struct Loads {
   double gravity = 9.81;        // m/s^2
   Eigen::VectorXd point_loads;  // (3n) N or empty
   bool follower = false;        // per-face follower pressure instead of the volume potential
+  Eigen::VectorXd cable_EA;           // (m) N, axial stiffness per cable (empty when the model has none)
+  Eigen::VectorXd cable_rest_length;  // (m) m, unstressed length per cable
   bool conservative() const { return !(follower && pressure != 0.0) && area_load == 0.0; }
 };
 
@@ -52,12 +55,16 @@ struct SolveStats {
 
 class Model {
  public:
-  Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vector<char>& fixed_dof, double E, double nu);
+  // cables: (m, 2) vertex pairs of tension-only cable elements (cable.hpp), part of the sparsity
+  // pattern; their EA and rest lengths are in Loads. A model may have cables and no triangles.
+  Model(const RowMatX3d& rest, const RowMatX3i& triangles, const std::vector<char>& fixed_dof, double E, double nu,
+        const Eigen::MatrixX2i& cables = Eigen::MatrixX2i(0, 2));
   void set_rest(const RowMatX3d& rest);
 
   int num_vertices() const { return nv_; }
   int num_faces() const { return nf_; }
   int num_free() const { return nfree_; }
+  int num_cables() const { return nc_; }
   bool rim_fixed() const { return rim_fixed_; }
 
   // All-dof evaluations (x is the flattened (n,3) array).
@@ -69,6 +76,12 @@ class Model {
   Eigen::VectorXd sens_pressure(const Eigen::VectorXd& x, const Loads& L) const;
   Eigen::VectorXd sens_area_load(const Eigen::VectorXd& x) const;
   Eigen::MatrixXd principal_stress(const Eigen::VectorXd& x) const;  // (f,2) Pa
+  // Cables: d(residual)/d(EA) and d(residual)/d(l0) as triplets (3n x m); axial forces (m) N >= 0;
+  // state per cable: 0 taut, 1 in the smoothed transition band, 2 slack (no longer than l0).
+  Triplets sens_cable_EA(const Eigen::VectorXd& x, const Loads& L) const;
+  Triplets sens_cable_rest_length(const Eigen::VectorXd& x, const Loads& L) const;
+  Eigen::VectorXd cable_forces(const Eigen::VectorXd& x, const Loads& L) const;
+  Eigen::VectorXi cable_state(const Eigen::VectorXd& x, const Loads& L) const;
   // First-order bound of the round-off error of residual(x) per dof (3n, N) at load factor lam:
   // rounding of the current metric g_ij = e_i.e_j propagated exactly through the element (the
   // CST amplifies it by ~1/h^2 in a sliver of height h, with the cancellations of the nodal
@@ -95,6 +108,17 @@ class Model {
   bool newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOptions& o, double& mu, SolveStats& st,
               int& its);
   double free_norm_inf(const Eigen::VectorXd& r) const;
+  // Cable terms: energy returned; internal forces added to r (3n); tangent values added to kv
+  // (K_'s free-dof values, at cpos_) and/or to the triplets t (all dofs) when given;
+  // |element energy| added to *eabs when given.
+  double add_cables(const double* X, const Loads& L, Eigen::VectorXd& r, double* eabs, double* kv,
+                    Triplets* t) const;
+  void cable_ends(int c, const double* X, double x0[3], double x1[3]) const;
+  void init_cables(const Eigen::MatrixX2i& cables);
+  void cable_pattern(std::vector<Eigen::Triplet<double>>& trip) const;
+  void cable_positions();
+  void cable_floor(const double* X, const Loads& L, Eigen::VectorXd& fl) const;
+  void cable_regulariser(const Loads& L);
 
   int nv_, nf_, nfree_;
   double E_, nu_, c_;
@@ -106,6 +130,9 @@ class Model {
   double size_ = 1.0;     // rest bounding-box diagonal
   SpMat K_;               // free-dof pattern (full, both triangles)
   std::vector<int> pos_;  // 81 per element: index into K_ values or -1
+  int nc_ = 0;            // cables
+  Eigen::MatrixX2i cab_;  // (m, 2) cable vertex pairs
+  std::vector<int> cpos_;  // 36 per cable: index into K_ values or -1
   std::vector<double> kvals_, rvals_;
   // Symmetric tangent: Cholesky (analysed once per model). Non-symmetric tangent K: GMRES on K
   // preconditioned by the Cholesky factor of its symmetric part (K + K^T)/2 when that is positive

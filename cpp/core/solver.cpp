@@ -62,6 +62,7 @@ void Model::assemble_regulariser(const Loads& L) {
           if (q >= 0) rvals_[q] += w * B[A][Bn];
         }
   }
+  cable_regulariser(L);
 }
 
 bool Model::factorize(double mu, bool symmetric, SolveStats& st) {
