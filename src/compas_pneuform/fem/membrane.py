@@ -19,6 +19,15 @@ Loads (each only computed when non-zero):
   i.e. conserved mass), along -z.
 * ``point_loads`` (n, 3) N, dead loads.
 
+Cables (``cables``, vertex pairs): tension-only two-node elements in the same model, with an axial
+stiffness ``cable_EA`` (N) and an unstressed length ``cable_rest_length`` (m) per cable. Their law is
+the one-dimensional St. Venant-Kirchhoff law of the triangles: with ``l`` the current length and the
+Green-Lagrange strain ``e = (l^2 - l0^2) / (2 l0^2)``, the axial force is ``N = EA e l / l0``
+(``EA (l - l0) / l0`` to first order; the law of Kratos' ``CableElement3D2N``). A cable no longer
+than ``l0`` is slack: no force, no stiffness. The kink is smoothed over a Green-Lagrange strain band
+of 1e-5 above zero (a C2 quintic, exact law beyond it), so the tangent stays continuous and Newton
+quadratic. A model may consist of cables only (no triangles).
+
 Solver: Newton-Raphson with the exact tangent, a sparse supernodal Cholesky factorisation of the
 C++ core (``_core.SparseCholesky``: AMD order, symbolic analysis once per model, dense
 Eigen kernels; it reports a tangent that is not positive definite) and an Armijo line search on
@@ -89,6 +98,12 @@ class MembraneResult(NamedTuple):
         Details: ``criterion`` ("tolerance", "round-off floor" or "not converged"),
         ``residual_floor`` (N), step iterations, load factors, factorisations, regularisation
         history, timings.
+    cable_forces : (m,) ndarray
+        Axial force of each cable (N, >= 0); empty without cables.
+    cable_slack : (m,) bool ndarray
+        True for a cable no longer than its rest length (it carries nothing).
+    cable_strain : (m,) ndarray
+        Engineering strain ``(l - l0) / l0`` of each cable (negative when slack).
     """
 
     vertices: np.ndarray
@@ -103,6 +118,9 @@ class MembraneResult(NamedTuple):
     load_factor: float
     time_s: float
     info: dict
+    cable_forces: np.ndarray = np.zeros(0)
+    cable_slack: np.ndarray = np.zeros(0, dtype=bool)
+    cable_strain: np.ndarray = np.zeros(0)
 
 
 def _array(value, shape, name, dtype=float):
@@ -138,6 +156,10 @@ class MembraneModel:
     pressure_model : {"auto", "volume", "follower"}
         How pressure is applied (see the module docstring). "auto" uses the volume potential
         when every rim vertex is fully fixed, else the per-face follower load.
+    cables : (m, 2) int array, optional
+        Vertex pairs of tension-only cables (see the module docstring); their EA (N) and rest
+        lengths (m) are given to :meth:`solve`. With cables, ``triangles`` may be empty (a cable
+        net; ``E`` and ``nu`` then only need to be valid numbers).
 
     Examples
     --------
@@ -152,12 +174,23 @@ class MembraneModel:
     (True, True)
     """
 
-    def __init__(self, *, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto"):
+    def __init__(self, *, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto", cables=None):
         rest = _array(rest_vertices, (None, 3), "rest_vertices")
         n = len(rest)
+        if triangles is None or (np.size(triangles) == 0 and cables is not None):
+            triangles = np.zeros((0, 3), dtype=np.int64)
         tris = _array(triangles, (None, 3), "triangles", dtype=np.int64)
-        if len(tris) == 0 or n == 0:
-            raise InputError("rest_vertices and triangles must not be empty")
+        cab = np.zeros((0, 2), dtype=np.int64) if cables is None or np.size(cables) == 0 else _array(
+            cables, (None, 2), "cables", dtype=np.int64)
+        if n == 0 or (len(tris) == 0 and len(cab) == 0):
+            raise InputError("rest_vertices and triangles (or cables) must not be empty")
+        badc = np.argwhere((cab < 0) | (cab >= n))
+        if len(badc):
+            i, j = badc[0]
+            raise InputError(f"cables[{i}][{j}] = {cab[i, j]} is not a vertex index (0..{n - 1})")
+        loop = np.flatnonzero(cab[:, 0] == cab[:, 1]) if len(cab) else []
+        if len(loop):
+            raise InputError(f"cables[{loop[0]}] joins vertex {cab[loop[0], 0]} to itself")
         bad = np.argwhere((tris < 0) | (tris >= n))
         if len(bad):
             i, j = bad[0]
@@ -177,11 +210,13 @@ class MembraneModel:
         if fixed_dofs is not None:
             mask |= _array(fixed_dofs, (n, 3), "fixed_dofs", dtype=bool)
         try:
-            self._core = _core.Model(rest, tris.astype(np.int32), mask, float(E), float(nu))
+            self._core = _core.Model(rest, tris.astype(np.int32), mask, float(E), float(nu),
+                                     cables=cab.astype(np.int32))
         except ValueError as e:
             raise InputError(str(e)) from None
         self.rest_vertices = rest
         self.triangles = tris
+        self.cables = cab
         self.fixed = fixed
         self.fixed_mask = mask
         self.E = float(E)
@@ -194,6 +229,16 @@ class MembraneModel:
     def num_vertices(self):
         return len(self.rest_vertices)
 
+    @property
+    def num_cables(self):
+        return len(self.cables)
+
+    def cable_rest_shape_lengths(self):
+        """Lengths of the cables in the rest shape (m): the default cable rest lengths."""
+        if not len(self.cables):
+            return np.zeros(0)
+        return np.linalg.norm(self.rest_vertices[self.cables[:, 1]] - self.rest_vertices[self.cables[:, 0]], axis=1)
+
     def set_rest_vertices(self, rest_vertices):
         """Replace the rest shape (m); keeps the sparsity pattern and symbolic factorisation."""
         rest = _array(rest_vertices, (self.num_vertices, 3), "rest_vertices")
@@ -205,8 +250,26 @@ class MembraneModel:
         self._last = None
 
     # -- loads and states ---------------------------------------------------------------------
-    def _loads(self, thickness, pressure=0.0, area_load=0.0, membrane_density=0.0, point_loads=None, follower=None):
+    def _cable_values(self, value, name, unit, default=None):
+        m = self.num_cables
+        if value is None:
+            if m and default is None:
+                raise InputError(f"{name}: the model has {m} cables; give one value ({unit}) or one per cable")
+            return np.zeros(0) if not m else default
+        a = np.broadcast_to(np.asarray(value, dtype=float), (m,)) if np.ndim(value) == 0 else value
+        a = _array(a, (m,), name)
+        bad = np.flatnonzero(~(a > 0))
+        if len(bad):
+            raise InputError(f"{name} of cable {bad[0]} must be positive ({unit}), got {a[bad[0]]}")
+        return np.ascontiguousarray(a, dtype=float)
+
+    def _loads(self, thickness=None, pressure=0.0, area_load=0.0, membrane_density=0.0, point_loads=None, follower=None,
+               cable_EA=None, cable_rest_length=None):
         f = len(self.triangles)
+        if thickness is None:
+            if f:
+                raise InputError("thickness: give the membrane thickness (m), one value or one per face")
+            thickness = np.zeros(0)
         t = np.broadcast_to(np.asarray(thickness, dtype=float), (f,)) if np.ndim(thickness) == 0 else thickness
         t = _array(t, (f,), "thickness")
         if np.any(t <= 0):
@@ -225,6 +288,9 @@ class MembraneModel:
             gravity=GRAVITY,
             point_loads=pl,
             follower=self.follower if follower is None else follower,
+            cable_EA=self._cable_values(cable_EA, "cable_EA", "N"),
+            cable_rest_length=self._cable_values(cable_rest_length, "cable_rest_length", "m",
+                                                 default=self.cable_rest_shape_lengths()),
         )
 
     def _x(self, x):
@@ -237,11 +303,13 @@ class MembraneModel:
     def solve(
         self,
         *,
-        thickness,
+        thickness=None,
         pressure=0.0,
         area_load=0.0,
         membrane_density=0.0,
         point_loads=None,
+        cable_EA=None,
+        cable_rest_length=None,
         x0=None,
         fixed_positions=None,
         tol=1e-10,
@@ -254,7 +322,7 @@ class MembraneModel:
         Parameters
         ----------
         thickness : float or (f,) array
-            Membrane thickness per face, m.
+            Membrane thickness per face, m (not needed by a model without triangles).
         pressure : float
             Follower air pressure, Pa.
         area_load : float
@@ -263,6 +331,10 @@ class MembraneModel:
             Membrane density for its self-weight, kg/m^3.
         point_loads : (n, 3) array, optional
             Nodal dead loads, N.
+        cable_EA : float or (m,) array
+            Axial stiffness of each cable, N (needed when the model has cables).
+        cable_rest_length : float or (m,) array, optional
+            Unstressed length of each cable, m (default: its length in the rest shape).
         x0 : (n, 3) array, optional
             Start positions (default: the rest positions).
         fixed_positions : (k, 3) array, optional
@@ -282,7 +354,8 @@ class MembraneModel:
         MembraneResult
         """
         t0 = time.perf_counter()
-        loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads)
+        cable_kw = {"cable_EA": cable_EA, "cable_rest_length": cable_rest_length}
+        loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads, **cable_kw)
         start = self.rest_vertices.copy() if x0 is None else _array(x0, (self.num_vertices, 3), "x0")
         target = start.copy()
         if fixed_positions is None:
@@ -294,11 +367,19 @@ class MembraneModel:
         x, info = self._core.solve(start, target, loads, tol=float(tol), maxiter=int(maxiter), load_stepping=bool(load_stepping))
         # reactions from the physical (per-face follower) pressure load: at fixed rim vertices the
         # gradient of -p V is not the pressure load, though it is at every free vertex
-        true_loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads, follower=True)
+        true_loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads, follower=True, **cable_kw)
         r = self._core.residual(x, true_loads).reshape(-1, 3)
         reactions = np.where(self.fixed_mask, r, 0.0)
         stress = self._core.principal_stress(x)
         self._last = (x, loads) if info["converged"] else None
+        cable_forces = np.asarray(self._core.cable_forces(x, loads), dtype=float)
+        cable_slack = np.asarray(self._core.cable_state(x, loads)) == 2
+        if self.num_cables:
+            lengths = np.linalg.norm(x[self.cables[:, 1]] - x[self.cables[:, 0]], axis=1)
+            l0 = self._cable_values(cable_rest_length, "cable_rest_length", "m", default=self.cable_rest_shape_lengths())
+            cable_strain = lengths / l0 - 1.0
+        else:
+            cable_strain = np.zeros(0)
         res = MembraneResult(
             vertices=x,
             converged=bool(info["converged"]),
@@ -307,11 +388,15 @@ class MembraneModel:
             residual_history=list(info["residual_history"]),
             load_steps=int(info["load_steps"]),
             stress=stress,
-            membrane_forces=stress * np.broadcast_to(np.asarray(thickness, float), (len(self.triangles),))[:, None],
+            membrane_forces=stress * np.broadcast_to(np.asarray(0.0 if thickness is None else thickness, float),
+                                                     (len(self.triangles),))[:, None],
             reactions=reactions,
             load_factor=float(info["load_factor"]),
             time_s=time.perf_counter() - t0,
             info=info,
+            cable_forces=cable_forces,
+            cable_slack=cable_slack,
+            cable_strain=cable_strain,
         )
         if not res.converged and raise_on_failure:
             raise ConvergenceError(
@@ -357,7 +442,9 @@ class MembraneModel:
             ``"thickness"``: (3n, f) CSR; ``"pressure"``: (3n,); ``"area_load"``: (3n,);
             ``"rest_vertices"``: (3n, 3n) CSR (columns: flattened rest coordinates);
             ``"rest_scale"``: (3n,), derivative w.r.t. r for rest vertices ``r * rest_vertices``
-            (scaling about the origin) at r = 1.
+            (scaling about the origin) at r = 1; with cables ``"cable_EA"`` (3n, m) CSR, N/N, and
+            ``"cable_rest_length"`` (3n, m) CSR, N/m (the cables' rest lengths are not moved by
+            ``rest_vertices``: they are their own parameters).
         """
         x = self._x(x)
         L = self._loads(**loads)
@@ -366,13 +453,24 @@ class MembraneModel:
         dt = sp.csr_matrix((v, (r, c)), shape=(m, f))
         r, c, v = self._core.sens_rest(x, L)
         dX = sp.csr_matrix((v, (r, c)), shape=(m, m))
-        return {
+        out = {
             "thickness": dt,
             "pressure": self._core.sens_pressure(x, L),
             "area_load": self._core.sens_area_load(x),
             "rest_vertices": dX,
             "rest_scale": dX @ self.rest_vertices.ravel(),
         }
+        if self.num_cables:
+            nc = self.num_cables
+            r, c, v = self._core.sens_cable_EA(x, L)
+            out["cable_EA"] = sp.csr_matrix((v, (r, c)), shape=(m, nc))
+            r, c, v = self._core.sens_cable_rest_length(x, L)
+            out["cable_rest_length"] = sp.csr_matrix((v, (r, c)), shape=(m, nc))
+        return out
+
+    def cable_forces(self, x, **loads):
+        """Axial force of each cable (m,), N (>= 0), at positions ``x``; loads as in :meth:`solve`."""
+        return np.asarray(self._core.cable_forces(self._x(x), self._loads(**loads)), dtype=float)
 
     def adjoint(self, rhs):
         """Solve ``K^T lam = rhs`` on the free dofs with the tangent of the last converged solve.
@@ -394,7 +492,8 @@ class MembraneModel:
         return self._core.adjoint(b).reshape(-1, 3)
 
 
-def simulate_membrane(*, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto", **solve_kwargs):
+def simulate_membrane(*, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto", cables=None,
+                      **solve_kwargs):
     """One-shot twin of :class:`MembraneModel` ``.solve``: build the model and solve once.
 
     Parameters are those of :class:`MembraneModel` and :meth:`MembraneModel.solve`.
@@ -414,6 +513,7 @@ def simulate_membrane(*, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None
     (True, 1)
     """
     model = MembraneModel(
-        rest_vertices=rest_vertices, triangles=triangles, fixed=fixed, E=E, nu=nu, fixed_dofs=fixed_dofs, pressure_model=pressure_model
+        rest_vertices=rest_vertices, triangles=triangles, fixed=fixed, E=E, nu=nu, fixed_dofs=fixed_dofs,
+        pressure_model=pressure_model, cables=cables
     )
     return model.solve(**solve_kwargs)
