@@ -225,6 +225,7 @@ void bind_model(py::module_& m) {
             d["time_factorization"] = st.t_factorization;
             d["time_solve"] = st.t_solve;
             d["time_total"] = st.t_total;
+            d["predictor"] = st.predictor;
             return py::make_tuple(unflat(x), d);
           },
           py::arg("x0"), py::arg("fixed_positions"), py::arg("loads"), py::kw_only(), py::arg("tol") = 1e-10,

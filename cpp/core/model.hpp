@@ -37,6 +37,7 @@ struct SolveOptions {
   int maxiter = 50;        // Newton iterations per load step
   bool load_stepping = true;
   double min_step = 1.0 / 1024.0;
+  bool predictor = true;  // follower pressure: on failure, restart from the volume-potential solution
 };
 
 struct SolveStats {
@@ -50,6 +51,7 @@ struct SolveStats {
   double residual_floor = 0.0;  // round-off floor of max|r_free| at the last accepted state (N), 0 if not computed
   std::vector<double> residual_history, load_factors, mu_history;  // mu: regularisation per factorisation
   std::vector<int> step_iterations;
+  bool predictor = false;  // the solve started from the volume-potential solution (SolveOptions::predictor)
   double t_assembly = 0.0, t_factorization = 0.0, t_solve = 0.0, t_total = 0.0;
 };
 
@@ -119,6 +121,8 @@ class Model {
   void cable_positions();
   void cable_floor(const double* X, const Loads& L, Eigen::VectorXd& fl) const;
   void cable_regulariser(const Loads& L);
+  SolveStats solve_with_predictor(Eigen::VectorXd& x, const Eigen::VectorXd& x_in, const Eigen::VectorXd& xfix,
+                                  const Loads& L, const SolveOptions& o, const SolveStats& failed);
 
   int nv_, nf_, nfree_;
   double E_, nu_, c_;

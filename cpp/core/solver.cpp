@@ -301,6 +301,7 @@ SolveStats Model::solve(Eigen::VectorXd& x, const Eigen::VectorXd& xfix, const L
   have_state_ = state_factored_ = false;
   assemble_regulariser(L);
   Eigen::VectorXd xs = x;  // start positions of the fixed dofs
+  const Eigen::VectorXd x_in = x;
   double lam = 0.0, dlam = 1.0, mu = 0.0;
   while (lam < 1.0) {
     double trial = std::min(1.0, lam + dlam);
@@ -332,7 +333,38 @@ SolveStats Model::solve(Eigen::VectorXd& x, const Eigen::VectorXd& xfix, const L
     lstate_ = L;
   }
   st.t_total = now() - t0;
+  if (!st.converged && o.predictor && L.follower && L.pressure != 0.0) return solve_with_predictor(x, x_in, xfix, L, o, st);
   return st;
+}
+
+// Follower pressure on a free rim is non-conservative: the line search then runs on |r|, which a
+// regularised step from a flat, stress-free start need not decrease to first order, and stiff
+// members (edge cables, EA/l0 >> E t) make |r| grow at second order. When that fails, the same
+// pressure as the volume potential -p V (symmetric, with an energy line search) is solved first
+// and the follower problem is restarted from its equilibrium (they differ only at the free rim).
+SolveStats Model::solve_with_predictor(Eigen::VectorXd& x, const Eigen::VectorXd& x_in, const Eigen::VectorXd& xfix,
+                                       const Loads& L, const SolveOptions& o, const SolveStats& failed) {
+  Loads Lv = L;
+  Lv.follower = false;
+  SolveOptions op = o;
+  op.predictor = false;
+  Eigen::VectorXd xv = x_in;
+  SolveStats sv = solve(xv, xfix, Lv, op);
+  if (!sv.converged) {
+    have_state_ = state_factored_ = false;
+    return failed;
+  }
+  SolveStats sc = solve(xv, xfix, L, op);
+  sc.predictor = true;
+  sc.iterations += failed.iterations + sv.iterations;
+  sc.factorizations += failed.factorizations + sv.factorizations;
+  sc.t_assembly += failed.t_assembly + sv.t_assembly;
+  sc.t_factorization += failed.t_factorization + sv.t_factorization;
+  sc.t_solve += failed.t_solve + sv.t_solve;
+  sc.t_total += failed.t_total + sv.t_total;
+  if (!sc.converged) return failed;
+  x = xv;
+  return sc;
 }
 
 Eigen::VectorXd Model::adjoint(const Eigen::VectorXd& rhs) {

@@ -1,0 +1,299 @@
+"""Tension-only cable element of the FEM core (cpp/core/cable.*) against closed forms, central
+finite differences (1e-6 relative) and an independent membrane solve. SI units."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.optimize import brentq
+
+from compas_pneuform.errors import InputError
+from compas_pneuform.fem.membrane import MembraneModel
+
+BAND = 1e-5  # Green-Lagrange strain width of the smoothed slack/taut transition (cpp/core/cable.hpp)
+
+
+def axial_force(l, l0, EA):
+    """The element's law beyond the transition band: N = EA e l / l0, e = (l^2 - l0^2) / (2 l0^2)."""
+    return EA * (l * l - l0 * l0) / (2 * l0 * l0) * l / l0
+
+
+def rel(a, b):
+    return np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(np.asarray(b))
+
+
+def central(f, x, h):
+    x = np.asarray(x, float).ravel()
+    cols = []
+    for i in range(len(x)):
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        cols.append((np.asarray(f(xp)) - np.asarray(f(xm))) / (2 * h))
+    return np.array(cols).T
+
+
+# -- a pre-tensioned cable under a mid-span point load ---------------------------------------
+
+A, EA, T0 = 5.0, 1e6, 1e4  # half span (m), axial stiffness (N), pretension (N)
+
+
+def pretensioned(P):
+    """Two segments of rest length l0 between supports 2A apart: tension T0 when straight."""
+    l0 = brentq(lambda l0: axial_force(A, l0, EA) - T0, 0.9 * A, A, xtol=1e-15, rtol=1e-15)
+    rest = np.array([[-A, 0, 0], [0, 0, 0], [A, 0, 0]], float)
+    model = MembraneModel(rest_vertices=rest, triangles=None, fixed=[0, 2], E=1.0, nu=0.3, cables=[[0, 1], [1, 2]])
+    loads = np.zeros((3, 3))
+    loads[1, 2] = -P
+    res = model.solve(cable_EA=EA, cable_rest_length=l0, point_loads=loads, tol=1e-12)
+    return l0, res
+
+
+@pytest.mark.parametrize("P", [200.0, 2000.0, 20000.0])
+def test_midspan_load_sag_and_force_exact(P):
+    l0, res = pretensioned(P)
+    assert res.converged
+    # exact two-segment equations: vertical equilibrium 2 N(l) w / l = P, l = sqrt(A^2 + w^2)
+    w = brentq(lambda w: 2 * axial_force(np.hypot(A, w), l0, EA) * w / np.hypot(A, w) - P, 0.0, A,
+               xtol=1e-15, rtol=1e-15)
+    sag = -res.vertices[1, 2]
+    assert abs(sag - w) <= 1e-9 * w
+    N = axial_force(np.hypot(A, w), l0, EA)
+    assert np.allclose(res.cable_forces, N, rtol=1e-9, atol=0)
+    assert not res.cable_slack.any()
+    assert np.allclose(res.cable_strain, np.hypot(A, w) / l0 - 1, rtol=1e-9)
+    # the supports carry the load: vertical reactions P / 2 each
+    assert np.allclose(res.reactions[[0, 2], 2], P / 2, rtol=1e-9)
+
+
+def test_midspan_load_small_sag_closed_form():
+    # small sag: P = 2 T0 w / A + (k A - T0) w^3 / A^3 with k = dN/dl at l = A (for the linear
+    # cable law k = EA / l0, the textbook P = 2 T0 w / A + EA w^3 / A^3); terms of relative order
+    # (w / A)^2 are neglected, so the sag agrees to a few (w / A)^2.
+    P = 500.0
+    l0, res = pretensioned(P)
+    k = EA / l0 * ((A * A - l0 * l0) / (2 * l0 * l0) + A * A / (l0 * l0))
+    w_cubic = brentq(lambda w: 2 * T0 * w / A + (k * A - T0) * w ** 3 / A ** 3 - P, 0.0, A, xtol=1e-15)
+    sag = -res.vertices[1, 2]
+    ratio = sag / A
+    assert ratio < 0.05
+    assert abs(sag - w_cubic) / w_cubic < 3 * ratio ** 2
+    # the string limit (no stretching) and the stretching alone both miss it by far more
+    assert abs(sag - P * A / (2 * T0)) / sag > 10 * ratio ** 2
+
+
+# -- slack and tension-only -----------------------------------------------------------------
+
+
+def test_a_cable_shorter_than_its_rest_length_carries_nothing():
+    # supports 2 m apart, two segments of 1.2 m: the cable hangs slack with no load at all
+    rest = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float)
+    model = MembraneModel(rest_vertices=rest, triangles=None, fixed=[0, 2], E=1.0, nu=0.3, cables=[[0, 1], [1, 2]])
+    res = model.solve(cable_EA=1e5, cable_rest_length=1.2)
+    assert res.converged
+    assert np.all(res.cable_forces == 0.0) and res.cable_slack.all()
+    assert np.all(res.reactions == 0.0)
+    # a slack cable has no stiffness and no energy anywhere it is no longer than l0
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = rest + 0.05 * rng.standard_normal(rest.shape)
+        assert np.all(np.linalg.norm(np.diff(x, axis=0), axis=1) < 1.2)
+        assert model.energy(x, cable_EA=1e5, cable_rest_length=1.2) == 0.0
+        assert np.all(model.gradient(x, cable_EA=1e5, cable_rest_length=1.2) == 0.0)
+        assert model.hessian(x, cable_EA=1e5, cable_rest_length=1.2).count_nonzero() == 0
+
+
+def test_tension_only_pushing_the_ends_together_gives_no_force():
+    rest = np.array([[0, 0, 0], [1, 0, 0]], float)
+    model = MembraneModel(rest_vertices=rest, triangles=None, fixed=[0, 1], E=1.0, nu=0.3, cables=[[0, 1]])
+    for d in (1.0, 0.999, 0.7, 0.1, -0.5):  # shorter than l0 = 1 m, down to reversed
+        res = model.solve(cable_EA=1e5, cable_rest_length=1.0, fixed_positions=[[0, 0, 0], [d, 0, 0]])
+        assert res.converged and res.cable_forces[0] == 0.0 and res.cable_slack[0]
+        assert np.all(res.reactions == 0.0)
+    # pulled apart beyond the band it follows the law exactly
+    res = model.solve(cable_EA=1e5, cable_rest_length=1.0, fixed_positions=[[0, 0, 0], [1.01, 0, 0]])
+    assert res.cable_forces[0] == pytest.approx(axial_force(1.01, 1.0, 1e5), rel=1e-13)
+    assert res.reactions[1, 0] == pytest.approx(axial_force(1.01, 1.0, 1e5), rel=1e-13)
+
+
+def test_transition_band_is_smooth_and_monotone():
+    # force and stiffness continuous through the band; force monotone in the length
+    rest = np.array([[0, 0, 0], [1, 0, 0]], float)
+    model = MembraneModel(rest_vertices=rest, triangles=None, fixed=[], E=1.0, nu=0.3, cables=[[0, 1]])
+    e = np.linspace(-0.5 * BAND, 1.5 * BAND, 401)
+    lengths = np.sqrt(1 + 2 * e)
+    N = np.array([model.cable_forces([[0, 0, 0], [l, 0, 0]], cable_EA=1.0, cable_rest_length=1.0)[0] for l in lengths])
+    assert np.all(np.diff(N) >= 0)
+    assert np.all(N[e <= 0] == 0)
+    beyond = e >= BAND
+    assert np.allclose(N[beyond], axial_force(lengths[beyond], 1.0, 1.0), rtol=1e-12, atol=0)
+    k = np.array([model.hessian([[0, 0, 0], [l, 0, 0]], cable_EA=1.0, cable_rest_length=1.0).toarray()[3, 3]
+                  for l in lengths])
+    assert np.max(np.abs(np.diff(k))) < 0.05 * np.max(k)  # no jump on a grid of BAND / 200
+
+
+# -- derivatives ----------------------------------------------------------------------------
+
+
+def net(with_triangles=False, band=False):
+    """A small 3D cable net (and membrane triangles) with taut and slack cables."""
+    rng = np.random.default_rng(7)
+    V = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0.2], [2, 1, 0], [1, 2, 0]], float)
+    cables = np.array([[0, 1], [1, 2], [3, 4], [4, 5], [1, 4], [4, 6], [0, 3], [2, 5]])
+    x = V + 0.05 * rng.standard_normal(V.shape)
+    lengths = np.linalg.norm(x[cables[:, 1]] - x[cables[:, 0]], axis=1)
+    l0 = lengths / np.array([1.02, 1.05, 0.97, 1.01, 0.95, 1.03, 1.002, 0.99])  # three slack
+    if band:  # one cable half-way through the transition band
+        l0[0] = lengths[0] / np.sqrt(1 + 2 * 0.5 * BAND)
+    EA = 1e5 * (1 + rng.random(len(cables)))
+    tris = np.array([[0, 1, 4], [0, 4, 3], [1, 2, 5], [1, 5, 4]]) if with_triangles else None
+    model = MembraneModel(rest_vertices=V, triangles=tris, fixed=[0, 2], E=5e7, nu=0.3, cables=cables)
+    loads = dict(cable_EA=EA, cable_rest_length=l0)
+    if with_triangles:
+        loads.update(thickness=1e-3, pressure=200.0)
+    return model, x, loads
+
+
+@pytest.mark.parametrize("with_triangles", [False, True])
+def test_gradient_and_tangent_against_central_differences(with_triangles):
+    model, x, loads = net(with_triangles)
+    assert model.cable_forces(x, **loads).min() == 0.0 and model.cable_forces(x, **loads).max() > 0
+    if not with_triangles or model._core.rim_fixed:
+        g = model.gradient(x, **loads)
+        fd = central(lambda y: model.energy(y, **loads), x, 1e-6).ravel()
+        assert rel(g, fd) < 1e-6
+    H = model.hessian(x, **loads).toarray()
+    fd = central(lambda y: model.gradient(y, **loads), x, 1e-6)
+    assert rel(H, fd) < 1e-6
+
+
+def test_tangent_in_the_transition_band():
+    model, x, loads = net(band=True)
+    cable = model.cables[0]
+    H = model.hessian(x, **loads).toarray()
+    dofs = np.r_[3 * cable[0]:3 * cable[0] + 3, 3 * cable[1]:3 * cable[1] + 3]
+    # a step far below the band width (the force is C2 there, its third derivative ~ 1/BAND^2)
+    fd = central(lambda y: model.gradient(y, **loads), x, 1e-9)
+    assert rel(H[np.ix_(dofs, dofs)], fd[np.ix_(dofs, dofs)]) < 1e-6
+    g = model.gradient(x, **loads)
+    fd = central(lambda y: model.energy(y, **loads), x, 1e-9).ravel()
+    assert rel(g[dofs], fd[dofs]) < 1e-6
+
+
+@pytest.mark.parametrize("band", [False, True])
+@pytest.mark.parametrize("param", ["cable_EA", "cable_rest_length"])
+def test_sensitivities_against_central_differences(param, band):
+    model, x, loads = net(with_triangles=True, band=band)
+    S = model.sensitivities(x, **loads)[param].toarray()
+    p = np.asarray(loads[param], float)
+    h = (1e-6 if param == "cable_EA" else (1e-9 if band else 1e-7)) * p
+    fd = np.empty_like(S)
+    for c in range(len(p)):
+        pp, pm = p.copy(), p.copy()
+        pp[c] += h[c]
+        pm[c] -= h[c]
+        fd[:, c] = (model.gradient(x, **{**loads, param: pp}) - model.gradient(x, **{**loads, param: pm})) / (2 * h[c])
+    assert rel(S, fd) < 1e-6
+    for c in range(len(p)):
+        if np.linalg.norm(fd[:, c]):
+            assert rel(S[:, c], fd[:, c]) < 1e-6
+
+
+def test_adjoint_gradient_of_a_sag_with_respect_to_rest_lengths():
+    # J = z of the loaded node of a pretensioned net; dJ/dl0 = -lam^T dr/dl0 with K^T lam = dJ/dx
+    V = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0], [0, 2, 0], [1, 2, 0], [2, 2, 0]], float)
+    cables = np.array([[0, 1], [1, 2], [3, 4], [4, 5], [6, 7], [7, 8], [0, 3], [3, 6], [1, 4], [4, 7], [2, 5], [5, 8]])
+    model = MembraneModel(rest_vertices=V, triangles=None, fixed=[0, 1, 2, 3, 5, 6, 7, 8], E=1.0, nu=0.3, cables=cables)
+    loads = np.zeros((9, 3))
+    loads[4, 2] = -300.0
+    l0 = 0.99 * np.ones(len(cables))
+    base = dict(cable_EA=2e5, point_loads=loads, tol=1e-13)
+    res = model.solve(cable_rest_length=l0, **base)
+    dJdx = np.zeros(27)
+    dJdx[3 * 4 + 2] = 1.0
+    lam = model.adjoint(dJdx).ravel()
+    S = model.sensitivities(res.vertices, cable_EA=2e5, cable_rest_length=l0, point_loads=loads)["cable_rest_length"]
+    grad = -(S.T @ lam)
+    fd = np.empty(len(l0))
+    for c in range(len(l0)):
+        h = 1e-6
+        zp = model.solve(cable_rest_length=l0 + h * (np.arange(len(l0)) == c), **base).vertices[4, 2]
+        zm = model.solve(cable_rest_length=l0 - h * (np.arange(len(l0)) == c), **base).vertices[4, 2]
+        fd[c] = (zp - zm) / (2 * h)
+    assert rel(grad, fd) < 1e-6
+
+
+# -- membrane with an edge cable ------------------------------------------------------------
+
+
+def square(n):
+    xs = np.linspace(0.0, 1.0, n + 1)
+    V = np.array([[x, y, 0.0] for y in xs for x in xs])
+    idx = lambda i, j: j * (n + 1) + i  # noqa: E731
+    T = []
+    for j in range(n):
+        for i in range(n):
+            a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
+            T += [[a, b, c], [a, c, d]]
+    return V, np.array(T), idx
+
+
+def test_membrane_with_an_edge_cable():
+    # a pressurised square membrane fixed on three sides; its fourth edge (y = 1) is free, held by
+    # a cable from corner to corner along it
+    n = 6
+    V, T, idx = square(n)
+    edge = [idx(i, n) for i in range(n + 1)]
+    fixed = sorted({idx(i, 0) for i in range(n + 1)} | {idx(0, j) for j in range(n + 1)} | {idx(n, j) for j in range(n + 1)})
+    cables = np.array([[edge[i], edge[i + 1]] for i in range(n)])
+    E, t, p, cable_EA = 5e7, 1e-3, 1000.0, 2e6
+    hybrid = MembraneModel(rest_vertices=V, triangles=T, fixed=fixed, E=E, nu=0.3, cables=cables)
+    res = hybrid.solve(thickness=t, pressure=p, cable_EA=cable_EA, tol=1e-12)
+    assert res.converged
+    X = res.vertices
+    N = res.cable_forces
+    assert np.all(N > 0) and not res.cable_slack.any()
+    # the edge is pulled in and the cable bows: it carries the membrane's edge force
+    assert np.all(X[edge[1:-1], 1] < 1.0)
+    # 1) the same membrane with the edge held at the hybrid's positions (no cable) has the same
+    #    state; its edge reactions are the forces the cable exerts on the membrane
+    plain = MembraneModel(rest_vertices=V, triangles=T, fixed=sorted(set(fixed) | set(edge)), E=E, nu=0.3)
+    ref = plain.solve(thickness=t, pressure=p, fixed_positions=X[sorted(set(fixed) | set(edge))], x0=X, tol=1e-12)
+    assert ref.converged
+    assert np.max(np.abs(ref.vertices - X)) < 1e-9
+    pull = np.zeros_like(X)  # force of the cable on each node: N toward the segment's other end
+    for (i, j), Nc in zip(cables, N):
+        u = (X[j] - X[i]) / np.linalg.norm(X[j] - X[i])
+        pull[i] += Nc * u
+        pull[j] -= Nc * u
+    inner = edge[1:-1]
+    # at a held node f_int - f_ext = the force the support supplies (the reaction): the cable's pull
+    assert rel(ref.reactions[inner], pull[inner]) < 1e-6
+    # 2) global equilibrium of the hybrid: support reactions balance the pressure resultant
+    a = X[T[:, 1]] - X[T[:, 0]]
+    b = X[T[:, 2]] - X[T[:, 0]]
+    resultant = p * 0.5 * np.cross(a, b).sum(axis=0)
+    assert np.linalg.norm(res.reactions.sum(axis=0) + resultant) < 1e-8 * np.linalg.norm(resultant)
+
+
+# -- bad input ------------------------------------------------------------------------------
+
+
+def test_bad_cable_input_names_the_cable_and_field():
+    rest = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float)
+    with pytest.raises(InputError, match=r"cables\[1\]\[1\] = 3"):
+        MembraneModel(rest_vertices=rest, triangles=None, fixed=[0], E=1.0, nu=0.3, cables=[[0, 1], [1, 3]])
+    with pytest.raises(InputError, match=r"cables\[0\] joins vertex 1 to itself"):
+        MembraneModel(rest_vertices=rest, triangles=None, fixed=[0], E=1.0, nu=0.3, cables=[[1, 1]])
+    with pytest.raises(InputError, match="neither|must not be empty"):
+        MembraneModel(rest_vertices=rest, triangles=None, fixed=[0], E=1.0, nu=0.3)
+    model = MembraneModel(rest_vertices=rest, triangles=None, fixed=[0, 2], E=1.0, nu=0.3, cables=[[0, 1], [1, 2]])
+    with pytest.raises(InputError, match="cable_EA: the model has 2 cables"):
+        model.solve()
+    with pytest.raises(InputError, match="cable_EA of cable 1 must be positive"):
+        model.solve(cable_EA=[1e5, -1.0])
+    with pytest.raises(InputError, match="cable_rest_length of cable 0 must be positive"):
+        model.solve(cable_EA=1e5, cable_rest_length=[0.0, 1.0])
+    with pytest.raises(InputError, match=r"cable_rest_length must have shape \(2,\)"):
+        model.solve(cable_EA=1e5, cable_rest_length=[1.0, 1.0, 1.0])
+    with pytest.raises(InputError, match="cable_EA contains NaN"):
+        model.solve(cable_EA=[np.nan, 1.0])
