@@ -297,3 +297,108 @@ def test_bad_cable_input_names_the_cable_and_field():
         model.solve(cable_EA=1e5, cable_rest_length=[1.0, 1.0, 1.0])
     with pytest.raises(InputError, match="cable_EA contains NaN"):
         model.solve(cable_EA=[np.nan, 1.0])
+
+
+# -- scenes ---------------------------------------------------------------------------------
+
+
+def edge_cable_scene(cables, n=6):
+    """A pressurised 1 m square membrane (vertex keys 100 + j (n + 1) + i) supported on three sides;
+    the fourth side (y = 1) is free."""
+    from compas.datastructures import Mesh
+
+    from compas_pneuform.scene import Scene
+
+    mesh = Mesh()
+    for j in range(n + 1):
+        for i in range(n + 1):
+            mesh.add_vertex(key=100 + j * (n + 1) + i, x=i / n, y=j / n, z=0.0)
+    for j in range(n):
+        for i in range(n):
+            a = 100 + j * (n + 1) + i
+            mesh.add_face([a, a + 1, a + n + 2, a + n + 1])
+    supports = [100 + j * (n + 1) + i for j in range(n + 1) for i in range(n + 1) if j == 0 or i in (0, n)]
+    return Scene(membrane=mesh, supports=supports, effects=[{"type": "pressure", "pressure": 1000.0}],
+                 material={"E": 5e7, "nu": 0.3, "thickness": 1e-3}, cables=cables)
+
+
+def test_simulate_scene_with_an_edge_cable():
+    from compas_pneuform import api
+    from compas_pneuform.api import mesh_arrays, triangulate
+
+    n = 6
+    edge = [100 + n * (n + 1) + i for i in range(n + 1)]
+    total = 0.999  # the whole cable's rest length (m), shared by its 6 equal segments
+    scene = edge_cable_scene([{"vertices": edge, "EA": 2e6, "rest_length": total}])
+    mesh, report = api.simulate(scene)
+    assert report["converged"]
+    cab = report["cables"]
+    assert cab["count"] == 1 and cab["segments"] == n and cab["slack_segments"] == 0
+    assert cab["cables"][0]["rest_length"] == pytest.approx(total, rel=1e-14)
+    # the same problem built by hand on the FEM model
+    keys, V, _, faces = mesh_arrays(scene.membrane)
+    T, _ = triangulate(V, faces)
+    index = {k: i for i, k in enumerate(keys)}
+    fixed = sorted(index[k] for k in scene.supports)
+    pairs = [[index[edge[i]], index[edge[i + 1]]] for i in range(n)]
+    model = MembraneModel(rest_vertices=V, triangles=T, fixed=fixed, E=5e7, nu=0.3, cables=pairs)
+    res = model.solve(thickness=1e-3, pressure=1000.0, cable_EA=2e6, cable_rest_length=total / n)
+    assert np.allclose(cab["cables"][0]["forces"], res.cable_forces, rtol=1e-9)
+    assert cab["max_force"] == pytest.approx(res.cable_forces.max(), rel=1e-9)
+    lengths = np.linalg.norm(np.diff(np.array([mesh.vertex_coordinates(k) for k in edge]), axis=0), axis=1)
+    assert cab["max_strain"] == pytest.approx(np.max(lengths / (total / n) - 1), rel=1e-9)
+    # the taut cable, anchored at the corners, holds the free edge down: without it the edge
+    # billows up ~12x more at mid-span
+    bare_mesh, bare = api.simulate(edge_cable_scene(None))
+    assert "cables" not in bare and bare["converged"]
+    mid = edge[n // 2]
+    assert mesh.vertex_coordinates(mid)[2] < 0.2 * bare_mesh.vertex_coordinates(mid)[2]
+
+
+def test_scene_cable_rest_lengths_scalar_list_and_default():
+    from compas_pneuform.cables_scene import scene_cables
+
+    X = np.array([[0, 0, 0], [1, 0, 0], [3, 0, 0], [3, 1, 0]], float)
+    index = {10: 0, 11: 1, 12: 2, 13: 3}
+    c = scene_cables([{"vertices": [10, 11, 12, 13], "EA": 5e5, "rest_length": 3.6}], index, X)
+    assert np.allclose(c.rest_length, [0.9, 1.8, 0.9]) and c.rest_length.sum() == pytest.approx(3.6)
+    assert c.pairs.tolist() == [[0, 1], [1, 2], [2, 3]] and np.all(c.EA == 5e5)
+    c = scene_cables([{"vertices": [10, 11], "EA": 5e5, "rest_length": [0.5]},
+                      {"vertices": ["12", 13], "EA": 1e6}], index, X)
+    assert c.rest_length.tolist() == [0.5, 1.0] and c.owner.tolist() == [0, 1]
+
+
+@pytest.mark.parametrize("cables, message", [
+    ("edge", r"cables: expected a list"),
+    ([{"vertices": [10, 11]}], r"cables\[0\]\.EA: missing"),
+    ([{"vertices": [10, 11], "EA": 1.0}, {"vertices": [10], "EA": 1.0}], r"cables\[1\]\.vertices: expected a list of at least 2"),
+    ([{"vertices": [10, 11], "EA": -1.0}], r"cables\[0\]\.EA: must be > 0"),
+    ([{"vertices": [10, 11], "EA": float("nan")}], r"cables\[0\]\.EA: expected a finite number"),
+    ([{"vertices": [10, 11, 12], "EA": 1.0, "rest_length": [1.0]}], r"cables\[0\]\.rest_length: expected one number .* or 2"),
+    ([{"vertices": [10, 11, 12], "EA": 1.0, "rest_length": [1.0, 0.0]}], r"cables\[0\]\.rest_length\[1\]: must be > 0"),
+    ([{"vertices": [10, 11, 11], "EA": 1.0}], r"cables\[0\]\.vertices\[2\]: vertex 11 repeats"),
+    ([{"vertices": [10, 1.5], "EA": 1.0}], r"cables\[0\]\.vertices\[1\]: expected a vertex key"),
+    ([{"vertices": [10, 11], "EA": 1.0, "ea": 2.0}], r"cables\[0\]\.ea: unknown field"),
+    ([{"vertices": [10, 99], "EA": 1.0}], r"cables\[0\]\.vertices\[1\]: vertex 99 is not in the membrane"),
+])
+def test_scene_cable_errors_name_the_cable_and_field(cables, message):
+    from compas_pneuform.cables_scene import scene_cables
+    from compas_pneuform.errors import SceneError
+
+    X = np.array([[0, 0, 0], [1, 0, 0], [3, 0, 0]], float)
+    with pytest.raises(SceneError, match=message):
+        scene_cables(cables, {10: 0, 11: 1, 12: 2}, X)
+
+
+def test_scene_file_with_cables_round_trips(tmp_path):
+    from compas_pneuform.scene import Scene
+    from compas_pneuform.errors import SceneError
+
+    n = 6
+    edge = [100 + n * (n + 1) + i for i in range(n + 1)]
+    scene = edge_cable_scene([{"vertices": edge, "EA": 2e6, "rest_length": [1 / n] * n}])
+    scene.to_json(tmp_path / "scene.json")
+    back = Scene.from_json(tmp_path / "scene.json")
+    assert back.cables == scene.cables
+    with pytest.raises(SceneError, match=r"cables\[0\]\.EA"):
+        edge_cable_scene([{"vertices": edge, "EA": "stiff"}])

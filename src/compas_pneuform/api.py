@@ -336,7 +336,9 @@ def simulate(scene):
         triangles) and ``stress_max`` (Pa); vertex attributes ``rest`` ([x, y, z] m), ``is_support``
         and ``rx, ry, rz`` (support reactions, N).
     report : dict
-        ``converged``, ``iterations``, ``residual`` (N), ``load_steps``, ``effects``, ``time_s`` and more.
+        ``converged``, ``iterations``, ``residual`` (N), ``load_steps``, ``effects``, ``time_s`` and more;
+        with the scene's ``"cables"`` (:mod:`compas_pneuform.cables_scene`) a ``cables`` section: ``count``,
+        ``segments``, ``max_force`` (N), ``max_strain``, ``slack_segments`` and per cable its segment forces.
 
     Raises
     ------
@@ -366,7 +368,10 @@ def simulate(scene):
     else:
         raise SceneError("thickness: give per-face \"thickness\" or material.thickness (m)")
     reserved = ("rest_vertices", "triangles", "fixed", "E", "nu", "thickness", "pressure", "area_load", "membrane_density",
-                "point_loads", "fixed_positions")
+                "point_loads", "fixed_positions", "cables", "cable_EA", "cable_rest_length")
+    from .cables_scene import scene_cables
+
+    cables = scene_cables(scene.cables, index, vertices)  # tension-only cables on the rest membrane, or None
     # supports of a rest membrane written by the pipeline are held at their "anchor" (m), others where they are
     anchors = [membrane.vertex_attribute(keys[i], "anchor") for i in fixed]
     fixed_positions = np.array([a if a is not None else vertices[i] for a, i in zip(anchors, fixed)], dtype=float)
@@ -396,6 +401,7 @@ def simulate(scene):
             membrane_density=scene.membrane_density,
             point_loads=point_loads,
             fixed_positions=fixed_positions.reshape(-1, 3),
+            **(cables.solve_kwargs() if cables else {}),
             **settings,
         )
     except ConvergenceError as e:
@@ -441,4 +447,6 @@ def simulate(scene):
         "max_displacement": float(displacement.max()) if len(displacement) else 0.0,
         "stress_max": float(stress.max()) if stress.size else None,
     }
+    if cables:
+        report["cables"] = cables.report(result)
     return mesh, report

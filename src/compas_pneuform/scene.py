@@ -45,7 +45,7 @@ EFFECT_FIELDS = {
 #: Largest magnitude accepted for any scene number (SI units); larger values overflow the numerics.
 MAX_MAGNITUDE = 1e12
 
-KEYS = ("target", "supports", "effects", "material", "membrane", "thickness", "materials", "settings", "name")
+KEYS = ("target", "supports", "effects", "material", "membrane", "thickness", "materials", "settings", "name", "cables")
 
 
 class Scene(Data):
@@ -70,6 +70,9 @@ class Scene(Data):
     settings : dict, optional
         Solver settings by section: ``{"fit": {...}, "simulate": {...}, ...}``; each section's
         keys are passed as keyword arguments to the corresponding solver.
+    cables : list of dict, optional
+        Tension-only cables on the membrane for simulate: ``{"vertices": [keys], "EA": N,
+        "rest_length": m or [m per segment]}``; see :mod:`compas_pneuform.cables_scene`.
 
     Examples
     --------
@@ -82,7 +85,7 @@ class Scene(Data):
     """
 
     def __init__(self, target=None, supports="mesh", effects=None, material=None, membrane=None,
-                 thickness=None, materials=3, settings=None, name=None):
+                 thickness=None, materials=3, settings=None, name=None, cables=None):
         super().__init__(name=name)
         # meshes pass through io so that they are checked and cleaned like files are
         self.target = io.mesh_from_data(target, source="target") if isinstance(target, Mesh) else target
@@ -99,6 +102,10 @@ class Scene(Data):
         self.materials = materials
         self.settings = dict(settings or {})
         self.sources = []  # files read to make this scene (never overwritten by the writers)
+        from .cables_scene import parse_cables
+
+        parse_cables(cables)  # SceneError naming the cable and field
+        self.cables = [dict(c) for c in cables] if cables else []
         self.validate()
 
     # -- COMPAS data protocol ------------------------------------------------
@@ -114,6 +121,7 @@ class Scene(Data):
             "thickness": self.thickness,
             "materials": self.materials,
             "settings": self.settings,
+            "cables": self.cables,
         }
 
     @classmethod
