@@ -92,7 +92,9 @@ def simulate(scene):
         deformed positions (face attributes ``thickness`` m, ``stress`` Pa per triangle,
         ``stress_max`` Pa; vertex attributes ``rest`` m, ``is_support``, ``rx, ry, rz`` N).
         ``report``: ``converged``, ``iterations``, ``residual`` (N), ``load_steps``, ``effects``,
-        ``time_s`` and more.
+        ``time_s`` and more; with the scene's ``"cables"`` (:mod:`compas_pneuform.cables_scene`) a
+        ``cables`` section: ``count``, ``segments``, ``max_force`` (N), ``max_strain``,
+        ``slack_segments`` and per cable its segment forces.
 
     Raises
     ------

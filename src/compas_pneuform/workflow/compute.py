@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from ..cables_scene import scene_cables
 from ..constants import GRAVITY
 from ..constants import STANDARD_MEMBRANE
 from ..discrete.arrays import mesh_arrays
@@ -148,6 +149,7 @@ def simulate_stage(scene):
     anchors = [membrane.vertex_attribute(keys[i], "anchor") for i in fixed]
     fixed_positions = np.array([a if a is not None else vertices[i] for a, i in zip(anchors, fixed)], dtype=float)
     settings = SimulateSettings.from_scene(scene)
+    cables = scene_cables(scene.cables, index, vertices)  # tension-only cables on the rest membrane, or None
     load, point_loads = scene.area_load, scene.point_loads(membrane)
     if load and membrane.attributes.get("concrete") == "dead" and membrane.attributes.get("area_load"):
         # a rest membrane written by the pipeline carries its concrete as a fixed mass per vertex (dead
@@ -162,7 +164,8 @@ def simulate_stage(scene):
             rest_vertices=vertices, triangles=triangles, fixed=fixed, E=float(material["E"]), nu=float(material["nu"]),
             thickness=face_thickness[owner], pressure=scene.pressure, area_load=load,
             membrane_density=scene.membrane_density, point_loads=point_loads,
-            fixed_positions=fixed_positions.reshape(-1, 3), **settings.as_dict())
+            fixed_positions=fixed_positions.reshape(-1, 3), **(cables.solve_kwargs() if cables else {}),
+            **settings.as_dict())
     except ConvergenceError as e:
         quality = face_quality(vertices, triangles.tolist())
         worst = int(np.argmin(quality))
@@ -174,7 +177,7 @@ def simulate_stage(scene):
         raise
     return SimulateStage(scene=scene, keys=keys, vertices=vertices, faces=faces, fixed=fixed, triangles=triangles,
                          owner=owner, thickness=face_thickness, material={"E": float(material["E"]), "nu": float(material["nu"])},
-                         result=result, time_s=time.perf_counter() - start)
+                         result=result, cables=cables, time_s=time.perf_counter() - start)
 
 
 def material(scene):

@@ -96,7 +96,7 @@ def simulate_report(stage):
     result, scene = stage.result, stage.scene
     stress = np.asarray(result.stress, dtype=float).reshape(len(stage.triangles), -1)
     displacement = np.linalg.norm(np.asarray(result.vertices) - stage.vertices, axis=1)
-    return {
+    report = {
         "converged": bool(result.converged),
         "iterations": int(result.iterations),
         "residual": float(result.residual),
@@ -115,6 +115,9 @@ def simulate_report(stage):
         "max_displacement": float(displacement.max()) if len(displacement) else 0.0,
         "stress_max": float(stress.max()) if stress.size else None,
     }
+    if stage.cables:
+        report["cables"] = stage.cables.report(result)
+    return report
 
 
 def fem_section(res, span):

@@ -80,7 +80,8 @@ class SimulateStage:
 
     ``keys``, ``vertices`` (rest, m), ``faces``, ``fixed``, ``triangles`` (FEM), ``owner`` (face of
     each triangle), ``thickness`` per face (m), ``material`` (E Pa, nu), ``result`` the
-    :class:`~compas_pneuform.fem.membrane.MembraneResult`, ``loads``, ``time_s``.
+    :class:`~compas_pneuform.fem.membrane.MembraneResult`, ``cables`` the scene's cables
+    (:class:`~compas_pneuform.cables_scene.SceneCables`, or None), ``time_s``.
     """
 
     scene: Any
@@ -93,6 +94,7 @@ class SimulateStage:
     thickness: np.ndarray
     material: dict
     result: Any
+    cables: Any
     time_s: float
 
     @property
