@@ -7,6 +7,7 @@ import scipy.sparse.linalg as spla
 from compas.datastructures import Mesh
 
 from compas_pneuform import api
+from compas_pneuform.discrete.triangulation import triangulate
 from compas_pneuform.errors import SceneError
 from compas_pneuform.scene import Scene
 
@@ -107,7 +108,7 @@ def test_span():
 
 def test_triangulate_keeps_orientation_and_owners():
     v = np.array([[0, 0, 0], [1, 0, 0], [1.2, 1, 0], [0, 1, 0], [2, 0.5, 0], [0.5, -1, 0]], dtype=float)
-    tris, owner = api.triangulate(v, [[0, 1, 2, 3], [1, 4, 2], [0, 5, 4, 2, 3]])
+    tris, owner = triangulate(v, [[0, 1, 2, 3], [1, 4, 2], [0, 5, 4, 2, 3]], scheme="shorter diagonal")[1:3]
     assert owner.tolist() == [0, 0, 1, 2, 2, 2]
     area = lambda t: np.cross(v[t[1]] - v[t[0]], v[t[2]] - v[t[0]])[2] / 2  # noqa: E731
     assert all(area(t) > 0 for t in tris)  # counter-clockwise faces give counter-clockwise triangles

@@ -9,39 +9,15 @@ numerics; the others are passed as 0 / None and are not computed.
 
 from .discrete.arrays import mesh_arrays
 from .discrete.arrays import span
-from .discrete.triangulation import triangulate as _triangulate
 from .workflow.compute import SLIVER_HINT
 from .workflow.compute import as_scene
 from .workflow.compute import fit_stage
 from .workflow.compute import simulate_stage
 from .workflow.settings import FIT_DEVIATION_TOL
 
-__all__ = ["fit", "simulate", "mesh_arrays", "triangulate", "span", "as_scene", "FIT_DEVIATION_TOL", "SLIVER_HINT"]
+__all__ = ["fit", "simulate", "mesh_arrays", "span", "as_scene", "FIT_DEVIATION_TOL", "SLIVER_HINT"]
 
 _as_scene = as_scene  # the name earlier releases used
-
-
-def triangulate(vertices, faces):
-    """Triangles of polygon faces without added vertices: the ``"shorter diagonal"`` scheme of
-    :func:`compas_pneuform.discrete.triangulation.triangulate` (quads split along their shorter
-    diagonal, other polygons fanned). The target surface of every deviation is the centroid fan.
-
-    Returns
-    -------
-    triangles : (f, 3) int array
-        Same orientation as the faces.
-    owner : (f,) int array
-        The face each triangle comes from.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> v = np.array([[0, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0.0]])
-    >>> triangulate(v, [[0, 1, 2, 3]])[0].tolist()
-    [[0, 1, 2], [0, 2, 3]]
-    """
-    tri = _triangulate(vertices, faces, scheme="shorter diagonal")
-    return tri.triangles, tri.face
 
 
 def fit(scene, *, progress=False):
@@ -80,7 +56,8 @@ def simulate(scene):
     """Inflate and load a rest membrane with the FEM (St. Venant-Kirchhoff membrane triangles).
 
     The scene's ``"membrane"`` is the rest (unstressed) mesh; its faces are triangulated without
-    added vertices (:func:`triangulate`); the thickness is ``scene.thickness`` per face (m) or
+    added vertices (the ``"shorter diagonal"`` scheme of
+    :func:`compas_pneuform.discrete.triangulation.triangulate`); the thickness is ``scene.thickness`` per face (m) or
     ``material["thickness"]``; ``E`` (Pa) and ``nu`` come from ``material``;
     ``settings["simulate"]`` (:class:`~compas_pneuform.workflow.settings.SimulateSettings`) is
     passed on to :func:`compas_pneuform.fem.membrane.simulate_membrane`.

@@ -40,6 +40,7 @@ import json
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 
 import compas
 import numpy as np
@@ -55,7 +56,7 @@ from .scene import Scene
 from .workflow.compute import as_scene
 from .workflow.compute import run_pipeline
 
-__all__ = ["SWEEPS", "QUICK", "plan", "run_one", "run_study", "subdivide", "write_results", "COLUMNS"]
+__all__ = ["SWEEPS", "QUICK", "StudyResult", "plan", "run", "run_one", "run_study", "subdivide", "write_results", "COLUMNS"]
 
 #: Swept settings and their values (the baseline value of each is the first of ``BASELINE``).
 SWEEPS = {
@@ -365,6 +366,46 @@ def write_results(rows, outdir, *, title="Study", inputs=()):
     io.write_text_atomic(to_markdown(rows, title=title), paths["md"], inputs=inputs)
     plotted = plot_study(rows, paths["png"], title=title, inputs=inputs, known=SWEEPS)
     return {"files": paths, "plotted": plotted}
+
+
+@dataclass
+class StudyResult:
+    """The runs of a study (:func:`run`): one row per run (keys :data:`COLUMNS`; times s,
+    deviations relative to the span)."""
+
+    rows: list
+    title: str = "Study"
+
+    def to_report(self):
+        """Plain JSON: the rows, and the observed order of convergence of the resolution sweep."""
+        rates = {}
+        for column in ("surface_error", "max_deviation", "fit_max_deviation"):
+            levels, errors, order = refinement_rate(self.rows, column)
+            rates[column] = {"levels": levels, "errors": errors, "order": order}
+        return {"title": self.title, "runs": len(self.rows), "rows": self.rows, "refinement": rates}
+
+    def meshes(self):
+        """A study keeps no meshes (each run is a row)."""
+        return {}
+
+    def write(self, outdir, inputs=()):
+        """``study.csv``, ``study.md`` and ``study.png`` into ``outdir`` (see :func:`write_results`)."""
+        return write_results(self.rows, outdir, title=self.title, inputs=inputs)
+
+
+def run(scene, outdir=None, *, workers=None, scheduler=None, progress=False, title="Study", **options):
+    """Plan and run a study of ``scene`` (options of :func:`plan`); with ``outdir``, write its files.
+
+    Returns
+    -------
+    StudyResult
+    """
+    scene = as_scene(scene)
+    result = StudyResult(run_study(plan(scene, **options), scheduler=scheduler, workers=workers, progress=progress),
+                         title=title)
+    if outdir is not None:
+        result.write(outdir, inputs=scene.sources)
+    return result
 
 
 def _fmt(value):
