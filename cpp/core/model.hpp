@@ -37,7 +37,7 @@ struct SolveOptions {
   int maxiter = 50;        // Newton iterations per load step
   bool load_stepping = true;
   double min_step = 1.0 / 1024.0;
-  bool predictor = true;  // follower pressure: on failure, restart from the volume-potential solution
+  bool predictor = true;  // follower pressure: on failure, restart from the volume-potential solution (with load_stepping)
 };
 
 struct SolveStats {

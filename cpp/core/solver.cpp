@@ -333,7 +333,8 @@ SolveStats Model::solve(Eigen::VectorXd& x, const Eigen::VectorXd& xfix, const L
     lstate_ = L;
   }
   st.t_total = now() - t0;
-  if (!st.converged && o.predictor && L.follower && L.pressure != 0.0) return solve_with_predictor(x, x_in, xfix, L, o, st);
+  if (!st.converged && o.predictor && o.load_stepping && L.follower && L.pressure != 0.0)
+    return solve_with_predictor(x, x_in, xfix, L, o, st);
   return st;
 }
 

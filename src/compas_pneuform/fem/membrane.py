@@ -39,7 +39,10 @@ tangent: the factorised matrix is then ``K + mu E R``, with ``R`` the geometric 
 unit isotropic prestress; ``mu`` grows (to 1e-4, then x10) while the factor is not positive
 definite or the step fails, and shrinks x10 after each full step down to exactly 0, so the final
 iterations are pure Newton. When a load level does not converge within ``maxiter`` the solver
-steps the load automatically (halving the increment).
+steps the load automatically (halving the increment). When a follower-pressure solve still fails
+(a flat start with stiff edge cables: the residual line search has no first-order decrease), the
+same pressure is solved as the volume potential ``-p V`` first and the follower problem restarted
+from that equilibrium (``info["predictor"]`` is then True; not with ``load_stepping=False``).
 
 Convergence: ``max |r_free| <= tol * max(max |f_int|, max |f_ext|)`` (relative; ``info["criterion"]
 == "tolerance"``), or, when that lies below what double precision resolves (sliver triangles: a
