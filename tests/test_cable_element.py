@@ -66,19 +66,21 @@ def test_midspan_load_sag_and_force_exact(P):
 
 
 def test_midspan_load_small_sag_closed_form():
-    # small sag: P = 2 T0 w / A + (k A - T0) w^3 / A^3 with k = dN/dl at l = A (for the linear
-    # cable law k = EA / l0, the textbook P = 2 T0 w / A + EA w^3 / A^3); terms of relative order
-    # (w / A)^2 are neglected, so the sag agrees to a few (w / A)^2.
-    P = 500.0
-    l0, res = pretensioned(P)
-    k = EA / l0 * ((A * A - l0 * l0) / (2 * l0 * l0) + A * A / (l0 * l0))
-    w_cubic = brentq(lambda w: 2 * T0 * w / A + (k * A - T0) * w ** 3 / A ** 3 - P, 0.0, A, xtol=1e-15)
-    sag = -res.vertices[1, 2]
-    ratio = sag / A
-    assert ratio < 0.05
-    assert abs(sag - w_cubic) / w_cubic < 3 * ratio ** 2
-    # the string limit (no stretching) and the stretching alone both miss it by far more
-    assert abs(sag - P * A / (2 * T0)) / sag > 10 * ratio ** 2
+    # With e = e0 + w^2 / (2 l0^2) (e0 the pretension strain) the equation 2 N w / l = P of this law
+    # is exactly the cubic P = 2 EA e0 w / l0 + EA w^3 / l0^3 = 2 T0 w / A + EA w^3 / l0^3. The
+    # textbook small-sag form P = 2 T0 w / A + EA w^3 / A^3 (linear cable law, l0 ~ A) has the cubic
+    # coefficient (A / l0)^3 = (1 + 2 e0)^1.5 ~ 1 + 3 e0 times too small: its sag differs by < 3 e0.
+    for P in (50.0, 500.0, 5000.0):
+        l0, res = pretensioned(P)
+        e0 = (A * A - l0 * l0) / (2 * l0 * l0)
+        sag = -res.vertices[1, 2]
+        exact = brentq(lambda w: 2 * T0 * w / A + EA * w ** 3 / l0 ** 3 - P, 0.0, A, xtol=1e-15, rtol=1e-15)
+        assert abs(sag - exact) <= 1e-9 * exact
+        textbook = brentq(lambda w: 2 * T0 * w / A + EA * w ** 3 / A ** 3 - P, 0.0, A, xtol=1e-15, rtol=1e-15)
+        assert abs(sag - textbook) / sag < 3 * e0
+        # the pretension alone (string, P = 2 T0 w / A) misses it by far more at the larger loads
+        if P >= 500.0:
+            assert abs(sag - P * A / (2 * T0)) > 10 * abs(sag - textbook)
 
 
 # -- slack and tension-only -----------------------------------------------------------------
