@@ -404,3 +404,29 @@ def test_scene_file_with_cables_round_trips(tmp_path):
     assert back.cables == scene.cables
     with pytest.raises(SceneError, match=r"cables\[0\]\.EA"):
         edge_cable_scene([{"vertices": edge, "EA": "stiff"}])
+
+
+# -- peer -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("case", ["taut", "slack"])
+def test_cable_net_agrees_with_kratos(case):
+    """benchmarks/bench_cables.py on a small net, when Kratos' StructuralMechanicsApplication is installed."""
+    import importlib.util
+    import os
+    import sys
+
+    spec = importlib.util.find_spec("KratosMultiphysics")
+    if spec is None or not any(os.path.isdir(os.path.join(d, "StructuralMechanicsApplication"))
+                               for d in spec.submodule_search_locations):
+        pytest.skip("KratosMultiphysics + KratosStructuralMechanicsApplication not installed")
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), os.pardir, "benchmarks"))
+    try:
+        import bench_cables
+    finally:
+        sys.path.pop(0)
+    ours = bench_cables.run_ours(8, case)
+    kratos = bench_cables.kratos_subprocess(8, case, 1)
+    assert ours["converged"] and kratos["converged"]
+    assert np.max(np.abs(ours["x"] - np.array(kratos["x"]))) < 1e-6 * bench_cables.SPAN
+    assert (ours["slack"] > 0) == (case == "slack") and ours["slack"] == kratos["slack"]
