@@ -13,7 +13,8 @@ A scene file is plain JSON (the keys are a contract; see README "Scenes")::
       "membrane": null,                         # rest mesh for simulate (path or inline)
       "thickness": null,                        # per-face membrane thickness (m), membrane face order
       "materials": 3,
-      "settings": {"fit": {}, "simulate": {}}
+      "settings": {"fit": {}, "simulate": {}},
+      "cables": []                              # simulate: [{"vertices": [keys], "EA": N, "rest_length": m}]
     }
 
 Only the effects listed are simulated; an unknown effect type is an error.
