@@ -18,8 +18,8 @@ import pytest
 from compas.datastructures import Mesh
 from PIL import Image
 
-from compas_pneuform import ghpython
-from compas_pneuform import rpc
+from compas_pneuform.interop import ghpython
+from compas_pneuform.interop import rpc
 from compas_pneuform.scene import Scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -340,7 +340,7 @@ def test_rhino_side_imports_without_the_numerics():
         "import sys\n"
         "for name in ('compas_pneuform._core', 'compas_pneuform.scene', 'compas_pneuform.api'):\n"
         "    sys.modules[name] = None\n"
-        "from compas_pneuform import ghpython, rpc\n"
+        "from compas_pneuform.interop import ghpython, rpc\n"
         "assert not ghpython.local_available()\n"
         "scene = ghpython.make_scene(target={!r}, supports='boundary', pressure=800.0, concrete_thickness=0.02)\n"
         "assert isinstance(scene, dict) and scene['effects'][1] == {{'type': 'concrete', 'thickness': 0.02, 'density': 1600.0}}\n"

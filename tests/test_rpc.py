@@ -14,7 +14,7 @@ from compas.datastructures import Mesh
 from compas.rpc import Proxy
 from compas.rpc import RPCServerError
 
-from compas_pneuform import rpc
+from compas_pneuform.interop import rpc
 from compas_pneuform.scene import Scene
 
 DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")

@@ -1,0 +1,13 @@
+"""CAD interoperability: the RPC functions, their server, jobs, and the Grasshopper glue.
+
+* :mod:`compas_pneuform.interop.rpc` -- the functions a Rhino/Grasshopper client calls through
+  ``compas.rpc.Proxy`` (also importable as ``compas_pneuform.rpc``);
+* :mod:`compas_pneuform.interop.server` -- the loopback-only XML-RPC server
+  (``python -m compas_pneuform.rpc_server``);
+* :mod:`compas_pneuform.interop.jobs` -- long calls as background jobs (start, progress, result,
+  cancel);
+* :mod:`compas_pneuform.interop.ghpython` -- the Grasshopper components' glue
+  (also importable as ``compas_pneuform.ghpython``).
+
+Nothing is imported here, so Rhino's own Python can import the Rhino-side modules without numpy.
+"""

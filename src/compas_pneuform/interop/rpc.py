@@ -1,0 +1,538 @@
+"""compas_pneuform through COMPAS RPC: the functions a Rhino/Grasshopper client calls.
+
+The functions :func:`fit`, :func:`simulate`, :func:`materialise` and :func:`group` are meant for
+``compas.rpc.Proxy("compas_pneuform.rpc")``: each takes a scene (a
+:class:`~compas_pneuform.scene.Scene`, its ``__data__``/COMPAS-JSON dict, a scene-file dict or the
+path of a scene JSON file) and returns a dict of COMPAS meshes and the ``report`` of the matching
+CLI command. Everything is JSON-able with :class:`compas.data.DataEncoder`. Units are SI
+(m, N, Pa, kg/m^3). The module keeps no state between calls.
+
+:func:`start_server` / :func:`start_proxy` start the server the safe way (see
+:class:`ServerProcess`). The numerics are imported inside the served functions only, so a client
+whose Python cannot run them (Rhino) can still import this module and use the helpers.
+
+Examples
+--------
+>>> import compas_pneuform.rpc as rpc
+>>> rpc.ping()
+'pong'
+>>> rpc.group(values=[0.1, 0.11, 0.5, 0.52, 1.0], materials=2)["report"]["materials"]
+2
+"""
+
+import contextlib
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from xmlrpc.client import ServerProxy
+from xmlrpc.client import Transport
+
+from compas.rpc import Proxy
+from compas.rpc import RPCServerError
+
+__all__ = [
+    "SERVED",
+    "ping",
+    "version",
+    "fit",
+    "simulate",
+    "materialise",
+    "group",
+    "deviation",
+    "ServerProcess",
+    "BoundProxy",
+    "start_server",
+    "start_proxy",
+]
+
+#: Names of the functions the RPC server serves (``compas_pneuform.rpc.<name>``).
+SERVED = ("ping", "version", "fit", "simulate", "materialise", "group", "deviation")
+
+HOST = "127.0.0.1"
+
+
+# ==============================================================================
+# served functions
+# ==============================================================================
+
+
+def ping():
+    """Answer ``"pong"`` (a cheap liveness check).
+
+    Returns
+    -------
+    str
+    """
+    return "pong"
+
+
+def version():
+    """Return the compas_pneuform version and the interpreter that serves it.
+
+    Returns
+    -------
+    dict
+        ``{"compas_pneuform", "compas", "python", "executable"}``.
+    """
+    import platform
+
+    import compas
+
+    from compas_pneuform import __version__
+
+    return {"compas_pneuform": __version__, "compas": compas.__version__,
+            "python": platform.python_version(), "executable": sys.executable}
+
+
+def _as_scene(scene):
+    """Coerce a Scene, a (COMPAS JSON or scene-file) dict or a scene-file path to a Scene."""
+    from compas_pneuform.errors import SceneError
+    from compas_pneuform.scene import Scene
+
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, (str, os.PathLike)):
+        return Scene.from_json(os.fspath(scene))
+    if isinstance(scene, dict):
+        return Scene.from_dict(scene)
+    raise SceneError("scene: expected a Scene, a scene dict or the path of a scene JSON file, got {}".format(
+        type(scene).__name__))
+
+
+def fit(scene, **options):
+    """Fit force densities to the scene's target (``pneuform fit``).
+
+    Parameters
+    ----------
+    scene : Scene or dict or str
+        Scene object, scene dict or path of a scene JSON file.
+    **options
+        Passed to :func:`compas_pneuform.api.fit` (e.g. ``progress``).
+
+    Returns
+    -------
+    dict
+        ``{"mesh": Mesh, "report": dict}``: the fitted network (per-edge q, force, length; per-vertex
+        deviation and reactions) and the report of ``pneuform fit`` (deviations in m).
+    """
+    from compas_pneuform import api
+
+    mesh, report = api.fit(_as_scene(scene), **options)
+    return {"mesh": mesh, "report": report}
+
+
+def simulate(scene, **options):
+    """Inflate the scene's membrane with the FEM (``pneuform simulate``).
+
+    Parameters
+    ----------
+    scene : Scene or dict or str
+    **options
+        Passed to :func:`compas_pneuform.api.simulate`.
+
+    Returns
+    -------
+    dict
+        ``{"mesh": Mesh, "report": dict}``: the deformed membrane (same vertex keys, per-face
+        stresses in Pa) and the report of ``pneuform simulate``.
+    """
+    from compas_pneuform import api
+
+    mesh, report = api.simulate(_as_scene(scene), **options)
+    return {"mesh": mesh, "report": report}
+
+
+def materialise(scene, outdir=None, **options):
+    """Run the whole pipeline fit -> materialise -> group (``pneuform run``).
+
+    Parameters
+    ----------
+    scene : Scene or dict or str
+    outdir : str, optional
+        Where the pipeline writes its files (report, meshes, .vtu, PNGs). Default: a temporary
+        directory, removed after the call.
+    **options
+        Passed to :func:`compas_pneuform.pipeline.run`.
+
+    Returns
+    -------
+    dict
+        ``{"report": dict, "meshes": {name: Mesh}, "outdir": str or None}``: the pipeline's
+        ``report.json`` (sections ``fit``, ``materialise``, ``grouped``) and every COMPAS mesh it
+        wrote, keyed by file name without ``.json``.
+    """
+    from compas_pneuform import pipeline
+
+    scene = _as_scene(scene)
+    with contextlib.ExitStack() as stack:
+        where = outdir or stack.enter_context(tempfile.TemporaryDirectory(prefix="pneuform-rpc-"))
+        report = pipeline.run(scene, where, **options)
+        meshes = _read_meshes(where)
+    return {"report": report, "meshes": meshes, "outdir": outdir}
+
+
+def _read_meshes(folder):
+    import compas
+    from compas.datastructures import Mesh
+
+    meshes = {}
+    for name in sorted(os.listdir(folder)):
+        if name.endswith(".json") and name != "report.json":
+            try:
+                obj = compas.json_load(os.path.join(folder, name))
+            except Exception:
+                continue
+            if isinstance(obj, Mesh):
+                meshes[name[:-5]] = obj
+    return meshes
+
+
+def group(scene=None, *, values=None, materials=None, weights=None):
+    """Group per-face thicknesses into a few materials (exact optimal 1-D grouping).
+
+    Parameters
+    ----------
+    scene : Scene or dict or str, optional
+        Gives ``thickness`` (per face, m) and ``materials`` when ``values``/``materials`` are not given.
+    values : sequence of float, optional
+        The thicknesses to group (m, or relative to the standard membrane).
+    materials : int, optional
+        Number of groups k (default: the scene's ``materials``, else 3).
+    weights : sequence of float, optional
+        Weight of each value (e.g. face areas, m^2); default ones.
+
+    Returns
+    -------
+    dict
+        ``{"labels": list of int, "thickness": list of float (the group value of each face),
+        "report": {"materials", "centres", "counts", "max_error", "cost"}}``.
+
+    Examples
+    --------
+    >>> out = group(values=[1.0, 1.5, 3.5, 3.0], materials=2)
+    >>> out["labels"], out["report"]["centres"]
+    ([0, 0, 1, 1], [1.25, 3.25])
+    """
+    import numpy as np
+
+    from compas_pneuform.errors import InputError
+    from compas_pneuform.fem.grouping import group_thickness
+
+    if values is None or materials is None:
+        if scene is None and values is None:
+            raise InputError("group: give a scene with a per-face 'thickness' or values=")
+        sc = _as_scene(scene) if scene is not None else None
+        if values is None:
+            values = sc.thickness
+            if values is None:
+                raise InputError("group: the scene has no per-face 'thickness' to group")
+        if materials is None:
+            materials = getattr(sc, "materials", None) or 3
+    try:
+        values = np.asarray(values, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise InputError("group: values must be a list of numbers") from None
+    if isinstance(materials, bool) or not isinstance(materials, (int, np.integer)) or materials < 1:
+        raise InputError("group: materials must be a positive integer, got {!r}".format(materials))
+    result = group_thickness(values, int(materials), weights=weights)
+    labels = np.asarray(result.labels, dtype=int)
+    centres = np.asarray(result.centres, dtype=float)
+    grouped = centres[labels]
+    report = {
+        "materials": int(len(centres)),
+        "centres": centres.tolist(),
+        "counts": np.bincount(labels, minlength=len(centres)).tolist(),
+        "max_error": float(np.max(np.abs(grouped - values))) if len(values) else 0.0,
+        "cost": float(result.cost),
+    }
+    return {"labels": labels.tolist(), "thickness": grouped.tolist(), "report": report}
+
+
+def deviation(mesh, target):
+    """Distance of every vertex of ``mesh`` to the surface of ``target`` (m).
+
+    Parameters
+    ----------
+    mesh : Mesh or dict
+        The result mesh (COMPAS mesh or its JSON data).
+    target : Mesh or dict
+        The target surface; polygons are fan-triangulated.
+
+    Returns
+    -------
+    dict
+        ``{"deviation": list (one per vertex, in ``mesh.vertices()`` order), "report":
+        {"max_deviation", "mean_deviation", "span", "max_deviation_ratio"}}`` in m; ``span`` is
+        :func:`compas_pneuform.api.span` of the target's supports (``is_support``), or of all its
+        vertices when it marks none.
+
+    Examples
+    --------
+    >>> from compas.datastructures import Mesh
+    >>> square = Mesh.from_vertices_and_faces([[0, 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0]], [[0, 1, 2, 3]])
+    >>> lifted = square.copy()
+    >>> lifted.vertex_attribute(0, "z", 0.1)
+    >>> deviation(lifted, square)["deviation"]
+    [0.1, 0.0, 0.0, 0.0]
+    """
+    import numpy as np
+
+    from compas_pneuform import io
+    from compas_pneuform.api import span as plan_span
+    from compas_pneuform.geometry import closest_points
+
+    mesh = io.mesh_from_data(mesh, source="mesh")
+    target = io.mesh_from_data(target, source="target")
+    points = np.array([mesh.vertex_coordinates(key) for key in mesh.vertices()], dtype=float)
+    tv, tf = target.to_vertices_and_faces()
+    triangles = np.array([[face[0], face[i], face[i + 1]] for face in tf for i in range(1, len(face) - 1)], dtype=int)
+    tv = np.asarray(tv, dtype=float)
+    _, distance, _ = closest_points(points, tv, triangles)
+    supports = [target.vertex_coordinates(k) for k in target.vertices() if target.vertex_attribute(k, "is_support")]
+    span = plan_span(supports if len(supports) > 1 else tv)
+    dmax = float(np.max(distance)) if len(distance) else 0.0
+    report = {"max_deviation": dmax, "mean_deviation": float(np.mean(distance)) if len(distance) else 0.0,
+              "span": span, "max_deviation_ratio": dmax / span if span > 0 else float("nan")}
+    return {"deviation": distance.tolist(), "report": report}
+
+
+# ==============================================================================
+# starting the server
+# ==============================================================================
+
+
+def _free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((HOST, 0))
+        return s.getsockname()[1]
+
+
+def _answers(port, timeout=0.2):
+    """True if something accepts TCP connections on 127.0.0.1:port."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.settimeout(timeout)
+        return s.connect_ex((HOST, port)) == 0
+
+
+class _TimeoutTransport(Transport):
+    def __init__(self, timeout):
+        super().__init__()
+        self._timeout = timeout
+
+    def make_connection(self, host):
+        connection = super().make_connection(host)
+        connection.timeout = self._timeout
+        return connection
+
+
+class ServerProcess:
+    """A compas_pneuform RPC server in its own process, on the loopback interface only.
+
+    This avoids the known traps of ``compas.rpc.Proxy`` starting its own server:
+
+    * the interpreter is explicit (``python``, default :data:`sys.executable`), never whatever
+      ``python`` is first on PATH;
+    * no autoreload (no file watchers to leak);
+    * the server's output goes to a log file, not to a pipe nobody drains (no deadlock);
+    * it binds ``127.0.0.1`` only, on a free port chosen here; a port that already answers is
+      refused, and the server that answers must return this process's random token, so an
+      unrelated server is never silently reused;
+    * the server exits by itself when this (client) process dies (POSIX), so a crashed Rhino
+      leaves no server behind.
+
+    Parameters
+    ----------
+    python : str, optional
+        Interpreter of the environment that holds compas_pneuform. In Rhino, pass the path of
+        that environment's ``python`` (``python.exe`` on Windows).
+    port : int, optional
+        Port on 127.0.0.1; default a free one.
+    timeout : float, optional
+        Seconds to wait for the server to answer.
+    cwd : str, optional
+        Working directory of the server (relative scene paths resolve against it).
+
+    Attributes
+    ----------
+    port : int
+    url : str
+    pid : int
+    log : str
+        Path of the server's log file (stdout and stderr).
+
+    Examples
+    --------
+    >>> with ServerProcess() as server:  # doctest: +SKIP
+    ...     proxy = server.proxy()
+    ...     proxy.ping()
+    'pong'
+    """
+
+    def __init__(self, *, python=None, port=None, timeout=60.0, cwd=None):
+        python = python or sys.executable
+        self.python = python if os.path.isabs(python) else shutil.which(python)
+        if not self.python or not os.path.isfile(self.python):
+            raise RPCServerError("no Python interpreter at {!r}: pass python= the interpreter of the "
+                                 "environment where compas_pneuform is installed".format(python))
+        if port is not None and _answers(port):
+            raise RPCServerError("port {} on {} is already in use by another process; not reusing it "
+                                 "(leave port=None to pick a free one)".format(port, HOST))
+        self.token = uuid.uuid4().hex
+        for attempt in range(1 if port is not None else 3):
+            self.port = port or _free_port()
+            self.url = "http://{}:{}".format(HOST, self.port)
+            self._start(cwd)
+            try:
+                self._wait(timeout)
+                return
+            except RPCServerError:
+                self.stop()
+                # a free port may be taken between choosing it and binding it: choose again
+                if port is not None or attempt == 2 or not _answers(self.port):
+                    raise
+
+    def _start(self, cwd):
+        fd, self.log = tempfile.mkstemp(prefix="pneuform-rpc-", suffix=".log")
+        args = [self.python, "-m", "compas_pneuform.rpc_server", "--port", str(self.port), "--token", self.token,
+                "--parent", str(os.getpid())]
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        flags = getattr(subprocess, "CREATE_NO_WINDOW", 0)  # Windows: no console window from Rhino
+        with os.fdopen(fd, "wb") as logfile:
+            self._process = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=logfile, stderr=subprocess.STDOUT,
+                                             env=env, cwd=cwd, creationflags=flags)
+        self.pid = self._process.pid
+
+    def _client(self, timeout=5.0):
+        """A bare XML-RPC client for the control calls (identify, shutdown), with a timeout."""
+        return ServerProxy(self.url, transport=_TimeoutTransport(timeout))
+
+    def _wait(self, timeout):
+        deadline = time.monotonic() + timeout
+        while True:
+            if self._process.poll() is not None:
+                raise RPCServerError("the RPC server exited with status {} before answering:\n{}".format(
+                    self._process.returncode, self._log_tail()))
+            if _answers(self.port):
+                try:
+                    info = self._client().identify()
+                except Exception:
+                    info = None
+                if isinstance(info, dict) and info.get("token") == self.token:
+                    return
+                if info is not None:
+                    raise RPCServerError("another server answers on port {}; not using it".format(self.port))
+            if time.monotonic() > deadline:
+                raise RPCServerError("the RPC server did not answer within {} s:\n{}".format(timeout, self._log_tail()))
+            time.sleep(0.05)
+
+    def _log_tail(self, lines=20):
+        try:
+            with open(self.log, encoding="utf-8", errors="replace") as f:
+                return "".join(f.readlines()[-lines:])
+        except OSError:
+            return ""
+
+    def alive(self):
+        """True while the server process runs and answers with its token."""
+        if self._process.poll() is not None:
+            return False
+        try:
+            return self._client().identify().get("token") == self.token
+        except Exception:
+            return False
+
+    def proxy(self, package="compas_pneuform.rpc"):
+        """A :class:`compas.rpc.Proxy` bound to this server (it never starts or stops a server).
+
+        Parameters
+        ----------
+        package : str, optional
+            Module whose functions the proxy calls.
+
+        Returns
+        -------
+        compas.rpc.Proxy
+        """
+        return BoundProxy(package=package, python=self.python, url="http://" + HOST, port=self.port,
+                           autoreload=False, capture_output=False)
+
+    def stop(self, timeout=10.0):
+        """Shut the server down (remote shutdown, then terminate, then kill) and remove its log."""
+        if self._process.poll() is None:
+            try:
+                self._client(timeout=2.0).remote_shutdown()  # a busy server is terminated instead
+                self._process.wait(timeout)
+            except Exception:
+                self._process.terminate()
+                try:
+                    self._process.wait(timeout)
+                except subprocess.TimeoutExpired:
+                    self._process.kill()
+                    self._process.wait(timeout)
+        with contextlib.suppress(OSError):
+            os.remove(self.log)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+
+class BoundProxy(Proxy):
+    """A :class:`compas.rpc.Proxy` for an already running server: it never starts, reuses by
+    accident, or stops a server (the :class:`ServerProcess` owns the server's lifetime)."""
+
+    def _try_reconnect(self):
+        return ServerProxy(self.address)
+
+    def start_server(self):
+        raise RPCServerError("BoundProxy does not start servers; use compas_pneuform.rpc.start_server")
+
+    def stop_server(self):
+        pass
+
+    def __exit__(self, *args):
+        pass
+
+
+def start_server(*, python=None, port=None, timeout=60.0, cwd=None):
+    """Start a loopback-only compas_pneuform RPC server process; see :class:`ServerProcess`.
+
+    Returns
+    -------
+    ServerProcess
+        Call ``.proxy()`` for a client and ``.stop()`` (or use it in ``with``) when done.
+    """
+    return ServerProcess(python=python, port=port, timeout=timeout, cwd=cwd)
+
+
+@contextlib.contextmanager
+def start_proxy(*, python=None, port=None, timeout=60.0, cwd=None):
+    """Context manager: start a server, yield a ``compas.rpc.Proxy`` for it, stop it on exit.
+
+    Parameters
+    ----------
+    python : str, optional
+        Interpreter of the environment with compas_pneuform (default :data:`sys.executable`).
+    port : int, optional
+        Port on 127.0.0.1 (default: a free one; a busy port is refused).
+    timeout : float, optional
+        Seconds to wait for the server.
+    cwd : str, optional
+        Working directory of the server.
+
+    Examples
+    --------
+    >>> from compas_pneuform.rpc import start_proxy
+    >>> with start_proxy() as pneuform:  # doctest: +SKIP
+    ...     result = pneuform.fit("data/barrel.scene.json")
+    ...     result["report"]["max_deviation"]
+    """
+    with ServerProcess(python=python, port=port, timeout=timeout, cwd=cwd) as server:
+        yield server.proxy()
