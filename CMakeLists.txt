@@ -14,14 +14,15 @@ execute_process(
   OUTPUT_VARIABLE CMEEL_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
 find_package(Eigen3 3.4 CONFIG REQUIRED HINTS "${CMEEL_PREFIX}")
 
-# Instruction set. The dense kernels of the supernodal Cholesky (Eigen GEMM/LLT/TRSM) run about
-# 2x faster with AVX2+FMA than with the SSE2 of the x86-64 baseline (10k-triangle disc tangent:
-# 31 ms -> 16 ms per factorisation), so a local source build (what `pip install .` does) targets
-# the building machine. For a portable binary (wheels for other machines) build with
-#   pip install . -Ccmake.define.PNEUFORM_NATIVE=OFF
-# (the choice is cached in the build directory build/<wheel tag>: pass =ON to go back).
+# Instruction set. The default is the portable baseline of the target (x86-64: SSE2; arm64:
+# NEON), so `pip wheel .` and the CI wheels run on any machine of their platform. The dense
+# kernels of the supernodal Cholesky (Eigen GEMM/LLT/TRSM) run about 2x faster with AVX2+FMA
+# (10k-triangle disc tangent: 31 ms -> 16 ms per factorisation), so a source build for the
+# building machine can opt in:
+#   pip install . -Ccmake.define.PNEUFORM_NATIVE=ON      (what `make install` does)
+# (the choice is cached in the build directory build/<wheel tag>: pass =OFF to go back).
 # The flag goes on every target: Eigen's fixed-size alignment must agree across translation units.
-option(PNEUFORM_NATIVE "Compile for the building machine's instruction set (-march=native)" ON)
+option(PNEUFORM_NATIVE "Compile for the building machine's instruction set (-march=native); OFF: portable" OFF)
 include(CheckCXXCompilerFlag)
 set(PNEUFORM_ARCH_FLAGS "")
 if(PNEUFORM_NATIVE)

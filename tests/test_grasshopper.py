@@ -23,7 +23,7 @@ from compas_pneuform.interop import rpc
 from compas_pneuform.scene import Scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-GH = os.path.join(ROOT, "grasshopper")
+GH = os.path.join(ROOT, "src", "compas_pneuform", "interop", "components")
 DATA = os.path.join(ROOT, "data")
 FOLDERS = sorted(d for d in os.listdir(GH) if os.path.isfile(os.path.join(GH, d, "code.py")))
 REQUIRED = {"Scene", "Fit", "Simulate", "Materialise", "Group", "Deviation"}

@@ -4,6 +4,8 @@
     pneuform simulate SCENE.json -o OUT.json [--report REPORT.json] [--strict]
     pneuform run SCENE.json -o OUTDIR [--method adjoint|ga] [--progress] [--strict]
     pneuform study SCENE.json -o OUTDIR [--workers N] [--scheduler tcp://...] [--quick] [--levels ...] [--set K=V]
+    pneuform example [NAME -o DIR [--force]]
+    pneuform demo -o DIR [--scene NAME] [--quick] [--force] [--progress]
 
 Exit codes: 0 done; 2 bad input or a solver error (one line on stderr, a PneuformError);
 3 finished but not converged with ``--strict`` (results are written, the report says so);
@@ -139,6 +141,53 @@ def _study(parser):
         from .study import main
 
         return main(args)
+
+    return handler
+
+
+@command("example", "list the bundled example scenes, or copy one with its target into a folder")
+def _example(parser):
+    parser.add_argument("name", nargs="?", help="example to copy (without it: list them)")
+    parser.add_argument("-o", "--output", help="folder to copy the scene and its target into")
+    parser.add_argument("--force", action="store_true", help="overwrite files that exist")
+
+    def handler(args):
+        from . import bundled
+
+        if args.name is None:
+            for name in bundled.example_names():
+                print(bundled.describe(name))
+            return 0
+        if not args.output:
+            raise InputError("example {}: give -o DIR, the folder to copy it into".format(args.name))
+        for path in bundled.copy_example(args.name, args.output, force=args.force):
+            print(path)
+        return 0
+
+    return handler
+
+
+@command("demo", "copy a bundled scene into a folder and run the whole pipeline on it there")
+def _demo(parser):
+    parser.add_argument("-o", "--output", required=True, help="folder for the scene, its target and the results (DIR/result)")
+    parser.add_argument("--scene", default=None, help="bundled example to run (default barrel_vault; see `pneuform example`)")
+    parser.add_argument("--quick", action="store_true", help="few iterations (a smoke test; see compas_pneuform.bundled.QUICK)")
+    parser.add_argument("--force", action="store_true", help="overwrite the copied scene files if they exist")
+    parser.add_argument("--progress", action="store_true", help="show progress")
+
+    def handler(args):
+        from . import bundled
+        from .pipeline import run
+        from .scene import Scene
+
+        name = args.scene or bundled.DEMO
+        paths = bundled.copy_example(name, args.output, force=args.force, settings=bundled.QUICK if args.quick else None)
+        result = os.path.join(args.output, "result")
+        report = run(Scene.from_json(paths[0]), result, progress=args.progress)
+        summary = {k: {key: report[k][key] for key in ("converged", "max_deviation", "max_deviation_ratio")}
+                   for k in ("fit", "materialise", "grouped")}
+        print("pneuform demo: {} -> {}: {}".format(paths[0], os.path.join(result, "report.json"), json.dumps(summary)))
+        return 0
 
     return handler
 

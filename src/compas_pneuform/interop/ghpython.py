@@ -1,4 +1,4 @@
-"""Grasshopper glue for the components in ``grasshopper/``: conversions, backend choice, messages.
+"""Grasshopper glue for the components in ``compas_pneuform/interop/components/``: conversions, backend choice, messages.
 
 Importable without Rhino and without the numerics (nothing of numpy, scipy or the compiled FEM is
 imported at import time), so Rhino's own Python can load it; the components' ``code.py`` stays a
@@ -412,7 +412,7 @@ def ready(ghenv, **inputs):
 
 
 # ==============================================================================
-# component bodies (one per folder in grasshopper/)
+# component bodies (one per folder in components/)
 # ==============================================================================
 
 

@@ -1,4 +1,5 @@
-# r: compas>=2.4
+# r: compas_pneuform>=0.1
+# venv: pneuform
 """Whole pipeline: fit, materialise (rest shape, thickness per face, pressure) and group into k materials (pneuform run).
 
     Args:
@@ -13,7 +14,7 @@
         thickness: Thickness per face of the grouped membrane.
         labels: Material per face.
 """
-from compas_pneuform import ghpython as gh
+from compas_pneuform.interop import ghpython as gh
 
 meshes = geometry = report = max_deviation = thickness = labels = None
 with gh.guard(ghenv):  # noqa: F821

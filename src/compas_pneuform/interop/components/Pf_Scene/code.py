@@ -1,4 +1,5 @@
-# r: compas>=2.4
+# r: compas_pneuform>=0.1
+# venv: pneuform
 """Build a compas_pneuform scene: target vault, supports, effects (pressure, concrete) and membrane material. SI units.
 
     Args:
@@ -18,7 +19,7 @@
         scene: The scene.
         saved: Path of the scene file written, if any.
 """
-from compas_pneuform import ghpython as gh
+from compas_pneuform.interop import ghpython as gh
 
 scene = saved = None
 with gh.guard(ghenv):  # noqa: F821

@@ -1,4 +1,5 @@
-# r: compas>=2.4
+# r: compas_pneuform>=0.1
+# venv: pneuform
 """Inflate the scene's rest membrane with the membrane FEM under the scene's effects (pneuform simulate).
 
     Args:
@@ -11,7 +12,7 @@
         report: Report of `pneuform simulate` (JSON text).
         converged: True if the FEM converged.
 """
-from compas_pneuform import ghpython as gh
+from compas_pneuform.interop import ghpython as gh
 
 mesh = geometry = report = converged = None
 with gh.guard(ghenv):  # noqa: F821

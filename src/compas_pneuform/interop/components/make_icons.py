@@ -1,6 +1,6 @@
 """Draw the 24x24 ``icon.png`` of every component folder next to this script.
 
-Run ``python grasshopper/make_icons.py`` after adding a component; the icons are committed.
+Run ``python src/compas_pneuform/interop/components/make_icons.py`` after adding a component; the icons are committed.
 Each icon is a small inflated arch (the membrane) in the component's colour with a glyph.
 """
 

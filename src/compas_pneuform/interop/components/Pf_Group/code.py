@@ -1,4 +1,5 @@
-# r: compas>=2.4
+# r: compas_pneuform>=0.1
+# venv: pneuform
 """Group per-face thicknesses into k materials with the exact optimal 1-D grouping.
 
     Args:
@@ -12,7 +13,7 @@
         centres: Thickness of each material.
         report: Grouping report (JSON text).
 """
-from compas_pneuform import ghpython as gh
+from compas_pneuform.interop import ghpython as gh
 
 labels = thickness = centres = report = None
 with gh.guard(ghenv):  # noqa: F821

@@ -1,4 +1,5 @@
-# r: compas>=2.4
+# r: compas_pneuform>=0.1
+# venv: pneuform
 """Colour a result mesh by its deviation from the target (blue 0, red max).
 
     Args:
@@ -12,7 +13,7 @@
         deviation: Deviation per vertex, m.
         max_deviation: Largest deviation, m.
 """
-from compas_pneuform import ghpython as gh
+from compas_pneuform.interop import ghpython as gh
 
 geometry = colors = deviation = max_deviation = None
 with gh.guard(ghenv):  # noqa: F821

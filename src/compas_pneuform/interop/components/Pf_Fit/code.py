@@ -1,4 +1,5 @@
-# r: compas>=2.4
+# r: compas_pneuform>=0.1
+# venv: pneuform
 """Fit force densities so that the network under the scene's pressure and concrete weight matches the target (pneuform fit).
 
     Args:
@@ -12,7 +13,7 @@
         max_deviation: Largest distance of the fitted network to the target, m.
         q: Force density per edge, N/m.
 """
-from compas_pneuform import ghpython as gh
+from compas_pneuform.interop import ghpython as gh
 
 mesh = geometry = report = max_deviation = q = None
 with gh.guard(ghenv):  # noqa: F821
