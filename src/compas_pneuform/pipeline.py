@@ -53,7 +53,16 @@ from .fem.cables import cable_net
 from .fem.grouping import group_thickness
 from .fem.grouping import split_collapsed
 
-__all__ = ["run", "stages", "DEFAULTS"]
+__all__ = ["run", "stages", "DEFAULTS", "STAGES"]
+
+#: The stages :func:`run` reports to its ``on_stage`` callback, in order (``stages`` reports the
+#: first four); the fraction passed with a stage is the share of stages already finished.
+STAGES = ("fit", "initial", "materialise", "group", "export")
+
+
+def _notify(on_stage, stage):
+    if on_stage is not None:
+        on_stage(stage, STAGES.index(stage) / len(STAGES))
 
 #: Defaults of ``settings["materialise"]``.
 DEFAULTS = {
@@ -240,7 +249,7 @@ def _ladder(exponents, stage, start, say, name):
     return start, kept
 
 
-def stages(scene, *, settings=None, progress=False):
+def stages(scene, *, settings=None, progress=False, on_stage=None):
     """The stage sequence fit -> initial -> optimise -> group, without any file.
 
     Used by :func:`run` (which writes the results) and by :func:`compas_pneuform.study.run_one`.
@@ -268,6 +277,9 @@ def stages(scene, *, settings=None, progress=False):
         Overrides of the scene's ``settings["materialise"]`` (keys of :data:`DEFAULTS`).
     progress : bool
         Show the fit's progress bar and one line per stage.
+    on_stage : callable, optional
+        ``on_stage(stage, fraction)`` when a stage of :data:`STAGES` begins (``fraction`` in [0, 1):
+        the share of stages finished); an exception it raises stops the run.
 
     Returns
     -------
@@ -293,6 +305,7 @@ def stages(scene, *, settings=None, progress=False):
             print("pneuform run: " + msg, flush=True)
 
     t0 = time.perf_counter()
+    _notify(on_stage, "fit")
     fitted, fit_report = api.fit(scene, progress=progress)
     t1 = time.perf_counter()
     span = float(fit_report["span"])
@@ -307,6 +320,7 @@ def stages(scene, *, settings=None, progress=False):
     R = np.array([[fitted.vertex_attribute(k, a) for a in ("rx", "ry", "rz")] for k in keys])
 
     # -- initial materialisation (eqs 15-17) ----------------------------------------------
+    _notify(on_stage, "initial")
     bounds = tuple(map(float, settings["bounds"]))
     init = mt.initial_materialisation(forces, target_vertices=V, faces=faces, edges=fedges, fixed=fixed,
                                       E=material["E"], thickness=material["thickness"], bounds=bounds,
@@ -337,6 +351,7 @@ def stages(scene, *, settings=None, progress=False):
     say("initial materialisation: r = {:.5f}, max deviation {:.4g} m".format(init.r, d0.max()))
 
     # -- optimisation (eq 18), then its max-deviation (power mean) version --------------------
+    _notify(on_stage, "materialise")
     opt = mt.optimise(problem, thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
                       method=settings["method"], maxiter=settings["maxiter"], free_rest=free_rest,
                       popsize=settings["popsize"], **bkw)
@@ -356,6 +371,7 @@ def stages(scene, *, settings=None, progress=False):
     t2 = time.perf_counter()
 
     # -- grouping into k materials -----------------------------------------------------------
+    _notify(on_stage, "group")
     k = int(scene.materials)
     grouping = group_thickness(opt.relative_thickness, k, weights=problem.area)
     try:
@@ -419,7 +435,7 @@ def stages(scene, *, settings=None, progress=False):
             "times": {"fit": t1 - t0, "materialise": t2 - t1, "group": t3 - t2}}
 
 
-def run(scene, outdir, *, progress=False, method=None):
+def run(scene, outdir, *, progress=False, method=None, on_stage=None):
     """Fit, materialise and group a scene; write every result into ``outdir``.
 
     Parameters
@@ -432,6 +448,9 @@ def run(scene, outdir, *, progress=False, method=None):
         Show the fit's progress bar and one line per materialisation stage.
     method : {"adjoint", "ga"}, optional
         Overrides ``settings["materialise"]["method"]``.
+    on_stage : callable, optional
+        ``on_stage(stage, fraction)`` as each stage of :data:`STAGES` begins, then
+        ``on_stage("done", 1.0)`` (see :func:`stages`).
 
     Returns
     -------
@@ -445,7 +464,8 @@ def run(scene, outdir, *, progress=False, method=None):
         plus ``initial`` (eqs 15-17), ``cables``, ``material``, ``files`` and ``time_s``.
     """
     start = time.perf_counter()
-    st = stages(scene, settings=None if method is None else {"method": method}, progress=progress)
+    st = stages(scene, settings=None if method is None else {"method": method}, progress=progress, on_stage=on_stage)
+    _notify(on_stage, "export")
     scene, settings, material, problem = st["scene"], st["settings"], st["material"], st["problem"]
     opt, grp, span, keys = st["opt"], st["grp"], st["span"], st["keys"]
     fedges, forces, fixed, Xfit, faces = st["edges"], st["forces"], st["fixed"], st["Xfit"], st["faces"]
@@ -524,4 +544,6 @@ def run(scene, outdir, *, progress=False, method=None):
     }
     report["converged"] = bool(st["fit_report"]["converged"] and opt.converged and grp.converged)
     io.write_json_atomic(report, P("report.json"), inputs=inputs)
+    if on_stage is not None:
+        on_stage("done", 1.0)
     return report

@@ -5,7 +5,13 @@ The functions :func:`fit`, :func:`simulate`, :func:`materialise` and :func:`grou
 :class:`~compas_pneuform.scene.Scene`, its ``__data__``/COMPAS-JSON dict, a scene-file dict or the
 path of a scene JSON file) and returns a dict of COMPAS meshes and the ``report`` of the matching
 CLI command. Everything is JSON-able with :class:`compas.data.DataEncoder`. Units are SI
-(m, N, Pa, kg/m^3). The module keeps no state between calls.
+(m, N, Pa, kg/m^3). These calls keep no state between calls.
+
+Long calls run as jobs so that neither the server nor the canvas blocks: :func:`job_start`
+(``"materialise"``, ``"fit"``, ``"simulate"``, ``"group"``) returns a job id at once,
+:func:`job_status` its stage and fraction, :func:`job_result` the same value the direct call
+returns, :func:`job_cancel` stops it (its worker process is terminated). The jobs are the state
+of the serving process (:func:`compas_pneuform.interop.jobs.manager`).
 
 :func:`start_server` / :func:`start_proxy` start the server the safe way (see
 :class:`ServerProcess`). The numerics are imported inside the served functions only, so a client
@@ -35,6 +41,8 @@ from xmlrpc.client import Transport
 from compas.rpc import Proxy
 from compas.rpc import RPCServerError
 
+from compas_pneuform.interop import jobs
+
 __all__ = [
     "SERVED",
     "ping",
@@ -44,6 +52,10 @@ __all__ = [
     "materialise",
     "group",
     "deviation",
+    "job_start",
+    "job_status",
+    "job_result",
+    "job_cancel",
     "ServerProcess",
     "BoundProxy",
     "start_server",
@@ -51,7 +63,8 @@ __all__ = [
 ]
 
 #: Names of the functions the RPC server serves (``compas_pneuform.rpc.<name>``).
-SERVED = ("ping", "version", "fit", "simulate", "materialise", "group", "deviation")
+SERVED = ("ping", "version", "fit", "simulate", "materialise", "group", "deviation",
+          "job_start", "job_status", "job_result", "job_cancel")
 
 HOST = "127.0.0.1"
 
@@ -299,6 +312,56 @@ def deviation(mesh, target):
     report = {"max_deviation": dmax, "mean_deviation": float(np.mean(distance)) if len(distance) else 0.0,
               "span": span, "max_deviation_ratio": dmax / span if span > 0 else float("nan")}
     return {"deviation": distance.tolist(), "report": report}
+
+
+# ==============================================================================
+# jobs
+# ==============================================================================
+
+
+def job_start(function, *args, **kwargs):
+    """Start ``function(*args, **kwargs)`` of this module as a background job.
+
+    Parameters
+    ----------
+    function : str
+        One of :data:`compas_pneuform.interop.jobs.JOBS` (``"materialise"``, ``"fit"``, ...).
+    *args, **kwargs
+        Its arguments, as for the direct call.
+
+    Returns
+    -------
+    str
+        The job id, for :func:`job_status`, :func:`job_result` and :func:`job_cancel`.
+    """
+    return jobs.manager().start(function, *args, **kwargs)
+
+
+def job_status(job_id):
+    """State (``running``, ``done``, ``failed``, ``cancelled``), stage and fraction of a job.
+
+    Returns
+    -------
+    dict
+        See :meth:`compas_pneuform.interop.jobs.JobManager.status`.
+    """
+    return jobs.manager().status(job_id)
+
+
+def job_result(job_id):
+    """The finished job's return value (as the direct call's); the job is forgotten afterwards.
+
+    Raises
+    ------
+    compas_pneuform.interop.jobs.JobError
+        Still running, failed (its error in one line) or cancelled.
+    """
+    return jobs.manager().result(job_id)
+
+
+def job_cancel(job_id):
+    """Stop a job (its worker process is terminated) and return its status."""
+    return jobs.manager().cancel(job_id)
 
 
 # ==============================================================================

@@ -103,7 +103,9 @@ def _describe(error):
     from compas_pneuform.errors import PneuformError
 
     line = "{}: {}".format(type(error).__name__, error)
-    if isinstance(error, PneuformError) or type(error) is LookupError:
+    from compas_pneuform.interop.jobs import JobError
+
+    if isinstance(error, (PneuformError, JobError)) or type(error) is LookupError:
         return line
     return line + "\n" + traceback.format_exc()
 

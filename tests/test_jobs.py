@@ -1,0 +1,163 @@
+"""Long calls as jobs (start, progress, result, cancel) through a real RPC server process and
+in-process, and the Grasshopper Materialise component polling its job instead of blocking."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+from compas.rpc import RPCServerError
+
+from compas_pneuform import bundled
+from compas_pneuform.interop import jobs
+from compas_pneuform.interop import rpc
+from compas_pneuform.pipeline import STAGES
+
+#: Report numbers compared between a job and `pneuform run` on the same scene.
+KEYS = [("fit", "max_deviation"), ("fit", "iterations"), ("materialise", "max_deviation"),
+        ("materialise", "pressure"), ("materialise", "r"), ("grouped", "max_deviation"),
+        ("grouped", "group_thickness"), ("grouped", "pressure"), ("initial", "max_deviation")]
+
+
+def _alive(pid):
+    if sys.platform.startswith("linux"):
+        try:
+            with open("/proc/{}/stat".format(pid)) as f:
+                return f.read().split(") ", 1)[1].split()[0] != "Z"  # a zombie has stopped working
+        except OSError:
+            return False
+    try:
+        os.kill(pid, 0)
+    except OSError:
+        return False
+    return True
+
+
+@pytest.fixture(scope="module")
+def quick_scene(tmp_path_factory):
+    """The bundled barrel vault with few iterations, as files (the CLI runs the same files)."""
+    folder = tmp_path_factory.mktemp("barrel")
+    return bundled.copy_example("barrel_vault", folder, settings=bundled.QUICK)[0]
+
+
+@pytest.fixture(scope="module")
+def full_scene(tmp_path_factory):
+    """The bundled barrel vault with its full settings (a run of a minute or more: to cancel)."""
+    folder = tmp_path_factory.mktemp("barrel_full")
+    return bundled.copy_example("barrel_vault", folder)[0]
+
+
+@pytest.fixture(scope="module")
+def server():
+    with rpc.start_server(python=sys.executable) as running:
+        yield running
+
+
+@pytest.fixture(scope="module")
+def proxy(server):
+    return server.proxy()
+
+
+@pytest.fixture(scope="module")
+def cli_report(quick_scene, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli")
+    done = subprocess.run([os.path.join(os.path.dirname(sys.executable), "pneuform"), "run", quick_scene,
+                           "-o", str(out)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    with open(os.path.join(out, "report.json"), encoding="utf-8") as f:
+        return json.load(f)
+
+
+def _same_report(report, reference):
+    for section, key in KEYS:
+        assert report[section][key] == pytest.approx(reference[section][key], rel=1e-9, abs=1e-15), (section, key)
+    assert report["converged"] == reference["converged"]
+
+
+def test_materialise_job_through_the_server(proxy, quick_scene, cli_report):
+    job = proxy.job_start("materialise", quick_scene)
+    seen = []
+    deadline = time.monotonic() + 600
+    while True:
+        status = proxy.job_status(job)
+        seen.append(status)
+        if status["state"] != "running":
+            break
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    assert status["state"] == "done" and status["fraction"] == 1.0 and status["error"] is None
+    assert any(s["state"] == "running" for s in seen)  # the server answered while the job ran
+    stages = [p["stage"] for p in status["progress"]]
+    assert stages == list(STAGES) + ["done"]  # every stage reported, in order
+    fractions = [p["fraction"] for p in status["progress"]]
+    assert fractions == sorted(fractions) and fractions[0] == 0.0 and fractions[-1] == 1.0
+    result = proxy.job_result(job)
+    _same_report(result["report"], cli_report)
+    assert "grouped_inflated" in result["meshes"]
+    with pytest.raises(RPCServerError, match=r"^JobError: job .*no such job"):
+        proxy.job_status(job)  # forgotten once its result is read
+
+
+def test_cancel_a_materialise_job_through_the_server(proxy, full_scene):
+    job = proxy.job_start("materialise", full_scene)
+    deadline = time.monotonic() + 300
+    status = proxy.job_status(job)
+    while status["stage"] not in ("materialise", "group", "export"):  # well inside the numerics
+        assert status["state"] == "running" and time.monotonic() < deadline, status
+        time.sleep(0.1)
+        status = proxy.job_status(job)
+    pid = status["pid"]
+    assert _alive(pid)
+    start = time.perf_counter()
+    assert proxy.ping() == "pong"
+    assert time.perf_counter() - start < 1.0  # the server answers while the job works
+    cancelled = proxy.job_cancel(job)
+    assert cancelled["state"] == "cancelled"
+    time.sleep(0.2)
+    assert not _alive(pid)  # the work really stopped
+    assert proxy.ping() == "pong"
+    out = proxy.group(values=[1.0, 1.5, 3.5, 3.0], materials=2)  # and the server serves the next call
+    assert out["labels"] == [0, 0, 1, 1]
+    with pytest.raises(RPCServerError, match=r"^JobError: job [0-9a-f]+: cancelled$"):
+        proxy.job_result(job)
+
+
+def test_bad_jobs_are_one_line_errors(proxy, tmp_path):
+    with pytest.raises(RPCServerError, match=r"^JobError: job: 'deviation' cannot run as a job"):
+        proxy.job_start("deviation", {}, {})
+    job = proxy.job_start("fit", str(tmp_path / "missing.scene.json"))
+    deadline = time.monotonic() + 120
+    while proxy.job_status(job)["state"] == "running":
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    status = proxy.job_status(job)
+    assert status["state"] == "failed"
+    assert status["error"].startswith("InputError:") and "missing.scene.json" in status["error"]
+    with pytest.raises(RPCServerError) as info:
+        proxy.job_result(job)
+    assert len(str(info.value).strip().splitlines()) == 1
+    assert proxy.ping() == "pong"
+
+
+def test_jobs_in_process(quick_scene, full_scene, cli_report):
+    manager = jobs.JobManager()
+    try:
+        job = manager.start("materialise", quick_scene)
+        status = manager.wait(job, timeout=600)
+        assert status["state"] == "done"
+        assert [p["stage"] for p in status["progress"]] == list(STAGES) + ["done"]
+        _same_report(manager.result(job)["report"], cli_report)
+
+        job = manager.start("materialise", full_scene)
+        while manager.status(job)["stage"] is None:
+            time.sleep(0.05)
+        pid = manager.status(job)["pid"]
+        assert manager.cancel(job)["state"] == "cancelled"
+        assert not _alive(pid)
+        with pytest.raises(jobs.JobError, match="cancelled"):
+            manager.result(job)
+        assert manager.jobs() == []
+    finally:
+        manager.close()
