@@ -161,3 +161,100 @@ def test_jobs_in_process(quick_scene, full_scene, cli_report):
         assert manager.jobs() == []
     finally:
         manager.close()
+
+
+# ------------------------------------------------------------------------------
+# the Grasshopper Materialise component polls its job
+# ------------------------------------------------------------------------------
+
+COMPONENT = os.path.join(bundled.component_dir(), "Pf_Materialise")
+
+
+class _Document:
+    def __init__(self):
+        self.scheduled = []
+
+    def ScheduleSolution(self, ms, callback):
+        self.scheduled.append((ms, callback))
+
+
+class _Component:
+    def __init__(self, document):
+        self.document = document
+        self.InstanceGuid = "component-under-test"
+        self.Message = ""
+        self.messages = []
+        self.expired = 0
+
+    def OnPingDocument(self):
+        return self.document
+
+    def ExpireSolution(self, recompute):
+        self.expired += 1
+
+    def AddRuntimeMessage(self, level, text):
+        self.messages.append((str(level), text))
+
+
+def _solve(component, **inputs):
+    """One Grasshopper solution of Pf_Materialise/code.py with this component; its outputs."""
+    with open(os.path.join(COMPONENT, "metadata.json"), encoding="utf-8") as f:
+        meta = json.load(f)["ghpython"]
+    with open(os.path.join(COMPONENT, "code.py"), encoding="utf-8") as f:
+        code = compile(f.read(), os.path.join(COMPONENT, "code.py"), "exec")
+    scope = {"__name__": "__main__", "ghenv": type("GhEnv", (), {"Component": component})()}
+    scope.update({p["name"]: inputs.get(p["name"]) for p in meta["inputParameters"]})
+    exec(code, scope)
+    return {p["name"]: scope[p["name"]] for p in meta["outputParameters"]}
+
+
+@pytest.fixture
+def sticky(monkeypatch):
+    import types
+
+    store = {}
+    monkeypatch.setitem(sys.modules, "scriptcontext", types.SimpleNamespace(sticky=store))
+    return store
+
+
+def test_materialise_component_polls_instead_of_blocking(sticky, quick_scene, cli_report):
+    document = _Document()
+    component = _Component(document)
+    start = time.perf_counter()
+    outputs = _solve(component, scene=quick_scene, run=True)
+    first = time.perf_counter() - start
+    assert outputs["report"] is None and component.messages == []
+    assert first < 5.0, first  # returned at once: the job runs in its worker process
+    assert len(document.scheduled) == 1 and document.scheduled[0][0] > 0
+    assert component.Message.endswith("%")
+    solutions = 1
+    deadline = time.monotonic() + 600
+    while outputs["report"] is None:
+        assert time.monotonic() < deadline
+        ms, callback = document.scheduled[-1]
+        time.sleep(ms / 1000.0)
+        callback(document)  # Grasshopper calls it: the component expires and solves again
+        outputs = _solve(component, scene=quick_scene, run=True)
+        solutions += 1
+    assert component.expired == solutions - 1 and len(document.scheduled) == solutions - 1
+    assert component.messages == [] and component.Message == ""
+    report = json.loads(outputs["report"])
+    _same_report(report, cli_report)
+    assert outputs["max_deviation"] == report["grouped"]["max_deviation"]
+    # the same inputs give the kept result without a new job
+    again = _solve(component, scene=quick_scene, run=True)
+    assert json.loads(again["report"]) == report and len(document.scheduled) == solutions - 1
+
+
+def test_materialise_component_cancel(sticky, full_scene):
+    document = _Document()
+    component = _Component(document)
+    assert _solve(component, scene=full_scene, run=True)["report"] is None
+    key = [k for k in sticky if k.startswith("compas_pneuform.job.")][0]
+    pid = jobs.manager().status(sticky[key]["job"])["pid"]
+    assert _alive(pid)
+    outputs = _solve(component, scene=full_scene, run=True, cancel=True)
+    assert outputs["report"] is None and component.Message == "cancelled"
+    time.sleep(0.2)
+    assert not _alive(pid) and key not in sticky
+    assert len(document.scheduled) == 1  # no more solutions scheduled after the cancel
