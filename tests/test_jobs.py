@@ -258,3 +258,39 @@ def test_materialise_component_cancel(sticky, full_scene):
     time.sleep(0.2)
     assert not _alive(pid) and key not in sticky
     assert len(document.scheduled) == 1  # no more solutions scheduled after the cancel
+
+
+def _group_members(pgid):
+    """Live (non-zombie) processes of process group ``pgid`` (Linux /proc)."""
+    members = []
+    for name in os.listdir("/proc"):
+        if name.isdigit():
+            try:
+                with open("/proc/{}/stat".format(name)) as f:
+                    fields = f.read().split(") ", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                members.append(int(name))
+    return members
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_cancel_a_study_job_stops_its_pool(proxy, quick_scene, tmp_path):
+    """A study runs a process pool; cancelling its job stops the worker and every pool process."""
+    job = proxy.job_start("study", quick_scene, str(tmp_path / "study"), quick=True, workers=2)
+    deadline = time.monotonic() + 300
+    status = proxy.job_status(job)
+    while True:
+        assert status["state"] == "running" and time.monotonic() < deadline, status
+        if status["stage"] == "runs" and len(_group_members(status["pid"])) >= 3:  # worker + 2 pool processes
+            break
+        time.sleep(0.1)
+        status = proxy.job_status(job)
+    members = _group_members(status["pid"])
+    assert proxy.job_cancel(job)["state"] == "cancelled"
+    time.sleep(0.5)
+    assert [pid for pid in members if _alive(pid)] == []
+    assert proxy.ping() == "pong"
+    with pytest.raises(RPCServerError, match="cancelled"):
+        proxy.job_result(job)

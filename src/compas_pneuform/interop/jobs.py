@@ -1,9 +1,10 @@
 """Long calls as background jobs: start -> job id, status (stage, fraction), result, cancel.
 
 A job runs one function of :mod:`compas_pneuform.interop.rpc` (``materialise``, ``fit``,
-``simulate``) in its own worker process (``python -m compas_pneuform.interop.jobs WORKDIR``), so
-the caller -- the RPC server, or Grasshopper in-process -- stays responsive, and cancelling a job
-terminates its process: the work really stops, whatever it was doing. The worker reads its
+``simulate``, ``study``) in its own worker process (``python -m compas_pneuform.interop.jobs
+WORKDIR``), so the caller -- the RPC server, or Grasshopper in-process -- stays responsive, and
+cancelling a job terminates its process and every process it started (a study's pool): the work
+really stops, whatever it was doing. The worker reads its
 request from ``WORKDIR/request.json`` and writes
 
 * ``progress.jsonl``: one line ``{"stage", "fraction", "elapsed_s"}`` per stage begun
@@ -29,6 +30,7 @@ import contextlib
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -42,7 +44,9 @@ import compas
 __all__ = ["JOBS", "STATES", "JobError", "JobManager", "manager", "worker_python"]
 
 #: Functions of :mod:`compas_pneuform.interop.rpc` a job can run.
-JOBS = ("materialise", "fit", "simulate", "group")
+JOBS = ("materialise", "study", "fit", "simulate", "group")
+#: Jobs whose function reports its own stages through an ``on_stage(stage, fraction)`` argument.
+_STAGED = ("materialise", "study")
 #: States of a job.
 STATES = ("running", "done", "failed", "cancelled")
 
@@ -125,11 +129,14 @@ class JobManager:
         compas.json_dump({"function": function, "args": list(args), "kwargs": kwargs},
                          os.path.join(workdir, "request.json"))
         log = os.path.join(workdir, "log.txt")
-        flags = getattr(subprocess, "CREATE_NO_WINDOW", 0)  # Windows: no console window from Rhino
+        # Windows: no console window from Rhino, and a process group of its own; POSIX: a session of
+        # its own, so that a cancel reaches the worker's children too
+        flags = getattr(subprocess, "CREATE_NO_WINDOW", 0) | getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)
         with open(log, "wb") as out:
             process = subprocess.Popen([self.python, "-m", "compas_pneuform.interop.jobs", workdir, str(os.getpid())],
                                        stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
                                        cwd=self.cwd or os.getcwd(), creationflags=flags,
+                                       start_new_session=os.name == "posix",
                                        env=dict(os.environ, PYTHONUNBUFFERED="1"))
         self._jobs[job_id] = _Job(job_id, function, workdir, process, log)
         return job_id
@@ -224,16 +231,17 @@ class JobManager:
         return value
 
     def cancel(self, job_id, timeout=10.0):
-        """Stop the job: terminate its worker process (then kill it). Returns its status."""
+        """Stop the job: terminate its worker and the processes it started (then kill them).
+
+        Returns
+        -------
+        dict
+            Its status (``state`` ``"cancelled"`` unless it had finished already).
+        """
         job = self._job(job_id)
         if job.process.poll() is None and not os.path.exists(os.path.join(job.workdir, "result.json")):
             job.cancelled = True
-            job.process.terminate()
-            try:
-                job.process.wait(timeout)
-            except subprocess.TimeoutExpired:
-                job.process.kill()
-                job.process.wait(timeout)
+            _stop(job.process, timeout)
         return self.status(job_id)
 
     def forget(self, job_id):
@@ -242,8 +250,7 @@ class JobManager:
         if job is None:
             return
         if job.process.poll() is None:
-            job.process.kill()
-            job.process.wait()
+            _stop(job.process, 10.0)
         self._jobs.pop(job_id, None)
         shutil.rmtree(job.workdir, ignore_errors=True)
 
@@ -255,6 +262,27 @@ class JobManager:
         """Stop and remove every job."""
         for job_id in list(self._jobs):
             self.forget(job_id)
+
+
+def _stop(process, timeout):
+    """Terminate a worker and its process group (POSIX) or tree (Windows); kill after ``timeout``."""
+    if os.name == "posix":
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            with contextlib.suppress(OSError):
+                os.killpg(process.pid, sig)  # the worker leads its own session: its group is the job
+            try:
+                process.wait(timeout)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        with contextlib.suppress(OSError):
+            os.killpg(process.pid, signal.SIGKILL)  # children that outlive the worker
+        return
+    subprocess.run(["taskkill", "/F", "/T", "/PID", str(process.pid)], capture_output=True,
+                   creationflags=getattr(subprocess, "CREATE_NO_WINDOW", 0))
+    if process.poll() is None:
+        process.kill()
+    process.wait(timeout)
 
 
 _MANAGER = None
@@ -302,12 +330,12 @@ def _work(workdir, parent=None):
 
         function = request["function"]
         kwargs = dict(request.get("kwargs") or {})
-        if function == "materialise":
+        if function in _STAGED:
             kwargs["on_stage"] = report
         else:
             report(function, 0.0)
         value = getattr(rpc, function)(*request.get("args", []), **kwargs)
-        if function != "materialise":
+        if function not in _STAGED:
             report("done", 1.0)
         tmp = os.path.join(workdir, "result.json.tmp")
         compas.json_dump(value, tmp)

@@ -8,7 +8,7 @@ CLI command. Everything is JSON-able with :class:`compas.data.DataEncoder`. Unit
 (m, N, Pa, kg/m^3). These calls keep no state between calls.
 
 Long calls run as jobs so that neither the server nor the canvas blocks: :func:`job_start`
-(``"materialise"``, ``"fit"``, ``"simulate"``, ``"group"``) returns a job id at once,
+(``"materialise"``, ``"study"``, ``"fit"``, ``"simulate"``, ``"group"``) returns a job id at once,
 :func:`job_status` its stage and fraction, :func:`job_result` the same value the direct call
 returns, :func:`job_cancel` stops it (its worker process is terminated). The jobs are the state
 of the serving process (:func:`compas_pneuform.interop.jobs.manager`).
@@ -52,6 +52,7 @@ __all__ = [
     "materialise",
     "group",
     "deviation",
+    "study",
     "job_start",
     "job_status",
     "job_result",
@@ -63,7 +64,7 @@ __all__ = [
 ]
 
 #: Names of the functions the RPC server serves (``compas_pneuform.rpc.<name>``).
-SERVED = ("ping", "version", "fit", "simulate", "materialise", "group", "deviation",
+SERVED = ("ping", "version", "fit", "simulate", "materialise", "study", "group", "deviation",
           "job_start", "job_status", "job_result", "job_cancel")
 
 HOST = "127.0.0.1"
@@ -312,6 +313,47 @@ def deviation(mesh, target):
     report = {"max_deviation": dmax, "mean_deviation": float(np.mean(distance)) if len(distance) else 0.0,
               "span": span, "max_deviation_ratio": dmax / span if span > 0 else float("nan")}
     return {"deviation": distance.tolist(), "report": report}
+
+
+def study(scene, outdir, *, quick=False, levels=None, baseline=None, workers=None, on_stage=None):
+    """What accuracy costs in time (``pneuform study``): the sweeps of :mod:`compas_pneuform.study`.
+
+    Parameters
+    ----------
+    scene : Scene or dict or str
+    outdir : str
+        Folder for ``study.csv``, ``study.md`` and ``study.png`` (created if missing).
+    quick : bool, optional
+        Small iteration limits and fewer values (``--quick``).
+    levels : list of int, optional
+        Subdivision levels of the resolution sweep.
+    baseline : dict, optional
+        Baseline settings (``--set KEY=VALUE``; keys of :data:`compas_pneuform.study.BASELINE`).
+    workers : int, optional
+        Processes of the local pool (default: all CPUs).
+    on_stage : callable, optional
+        ``on_stage(stage, fraction)``: ``"runs"`` with the share of runs finished after each run,
+        then ``"write"`` and ``"done"`` (1.0).
+
+    Returns
+    -------
+    dict
+        ``{"rows": list of dict (the CSV rows, times in s, deviations relative to the span unless
+        ``_m``), "files": {kind: path}, "outdir": str}``.
+    """
+    from compas_pneuform import study as st
+
+    scene = _as_scene(scene)
+    tasks = st.plan(scene, quick=quick, levels=levels, baseline=baseline)
+    notify = on_stage or (lambda stage, fraction: None)
+    notify("runs", 0.0)
+    rows = st.run_study(tasks, workers=workers, progress=False,
+                        on_row=lambda done: notify("runs", len(done) / len(tasks)))
+    notify("write", 1.0 - 1e-9)
+    os.makedirs(os.fspath(outdir), exist_ok=True)
+    written = st.write_results(rows, os.fspath(outdir), title="Study", inputs=scene.sources)
+    notify("done", 1.0)
+    return {"rows": rows, "files": written["files"], "outdir": os.fspath(outdir)}
 
 
 # ==============================================================================
