@@ -326,7 +326,8 @@ def edge_cable_scene(cables, n=6):
 
 def test_simulate_scene_with_an_edge_cable():
     from compas_pneuform import api
-    from compas_pneuform.api import mesh_arrays, triangulate
+    from compas_pneuform.api import mesh_arrays
+    from compas_pneuform.discrete.triangulation import triangulate
 
     n = 6
     edge = [100 + n * (n + 1) + i for i in range(n + 1)]
@@ -339,7 +340,7 @@ def test_simulate_scene_with_an_edge_cable():
     assert cab["cables"][0]["rest_length"] == pytest.approx(total, rel=1e-14)
     # the same problem built by hand on the FEM model
     keys, V, _, faces = mesh_arrays(scene.membrane)
-    T, _ = triangulate(V, faces)
+    T = triangulate(V, faces, scheme="shorter diagonal").triangles
     index = {k: i for i, k in enumerate(keys)}
     fixed = sorted(index[k] for k in scene.supports)
     pairs = [[index[edge[i]], index[edge[i + 1]]] for i in range(n)]

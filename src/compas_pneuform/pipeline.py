@@ -40,18 +40,19 @@ scene's ``materials`` (default 3).
 """
 
 
+from .workflow.compute import STAGES
 from .workflow.compute import as_scene
 from .workflow.compute import run_pipeline
 from .workflow.export import write_pipeline
 from .workflow.settings import MaterialiseSettings
 
-__all__ = ["run", "DEFAULTS"]
+__all__ = ["run", "DEFAULTS", "STAGES"]
 
 #: Defaults of ``settings["materialise"]`` (:class:`~compas_pneuform.workflow.settings.MaterialiseSettings`).
 DEFAULTS = MaterialiseSettings().as_dict()
 
 
-def run(scene, outdir=None, *, progress=False, method=None):
+def run(scene, outdir=None, *, progress=False, method=None, on_stage=None):
     """Fit, materialise and group a scene; with ``outdir``, write every result there.
 
     The stages: 1. **fit** of the force densities (:func:`compas_pneuform.api.fit`); 2. **initial**
@@ -74,6 +75,10 @@ def run(scene, outdir=None, *, progress=False, method=None):
         ``progress(stage, message)`` for each.
     method : {"adjoint", "ga"}, optional
         Overrides ``settings["materialise"]["method"]``.
+    on_stage : callable, optional
+        ``on_stage(stage, fraction)`` as each stage of :data:`STAGES` begins (``fraction``: the
+        share of stages already finished; ``export`` writes the files, if ``outdir`` is given), then
+        ``on_stage("done", 1.0)``.
 
     Returns
     -------
@@ -87,7 +92,12 @@ def run(scene, outdir=None, *, progress=False, method=None):
         ``material``, ``files`` and ``time_s``. Without ``outdir``: the typed result (its
         ``to_report()`` is that report without ``files``).
     """
-    result = run_pipeline(as_scene(scene), settings=None if method is None else {"method": method}, progress=progress)
-    if outdir is None:
-        return result
-    return write_pipeline(result, outdir)
+    result = run_pipeline(as_scene(scene), settings=None if method is None else {"method": method}, progress=progress,
+                          on_stage=on_stage)
+    if on_stage is not None:
+        on_stage("export", STAGES.index("export") / len(STAGES))
+    if outdir is not None:
+        result = write_pipeline(result, outdir)
+    if on_stage is not None:
+        on_stage("done", 1.0)
+    return result

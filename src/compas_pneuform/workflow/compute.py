@@ -39,7 +39,11 @@ from .stages import MaterialiseStage
 from .stages import PipelineResult
 from .stages import SimulateStage
 
-__all__ = ["as_scene", "fit_stage", "simulate_stage", "materialise_stage", "run_pipeline", "Reporter"]
+__all__ = ["STAGES", "as_scene", "fit_stage", "simulate_stage", "materialise_stage", "run_pipeline", "Reporter"]
+
+#: The stages of the pipeline in order, as reported to an ``on_stage(stage, fraction)`` callback
+#: (``fraction``: the share of stages already finished; ``export`` when files are written).
+STAGES = ("fit", "initial", "materialise", "group", "export")
 
 #: Below this triangle quality (2 area / longest edge^2) a failed FEM solve names the worst sliver.
 SLIVER_HINT = 1e-2
@@ -64,10 +68,16 @@ def one_line(error):
 
 class Reporter:
     """Progress of the stages: ``progress`` False (silent), True (one printed line per step) or a
-    callable ``progress(stage, message)`` (e.g. a job's progress record)."""
+    callable ``progress(stage, message)`` (e.g. a job's progress record); ``on_stage(stage,
+    fraction)`` is called as each stage of :data:`STAGES` begins."""
 
-    def __init__(self, progress):
+    def __init__(self, progress, on_stage=None):
         self.progress = progress
+        self.on_stage = on_stage
+
+    def begin(self, stage):
+        if self.on_stage is not None:
+            self.on_stage(stage, STAGES.index(stage) / len(STAGES))
 
     @property
     def bar(self):
@@ -212,9 +222,11 @@ def materialise_stage(fit, settings, mat, say):
            "rest_limit": float(settings.rest_bound) * init.strain * problem.h,
            "pressure_bounds": pressure_bounds if scene.pressure else None,
            "bounds": bounds, "optimise_pressure": settings.optimise_pressure, "tol": settings.tol}
+    say.begin("initial")
     ev0 = problem.evaluate(init.relative_thickness, init.strain, scene.pressure, gradient=False)
     d0 = float(problem.surface_deviation(ev0.vertices).max())
     say("materialise", "initial materialisation: r = {:.5f}, max deviation {:.4g} m".format(init.r, d0))
+    say.begin("materialise")
     opt = optimise(problem, thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
                    method=settings.method, maxiter=settings.maxiter, free_rest=free_rest,
                    popsize=settings.popsize, **bkw)
@@ -234,7 +246,7 @@ def materialise_stage(fit, settings, mat, say):
                             norms=norms, bounds=bkw, time_s=time.perf_counter() - t0)
 
 
-def run_pipeline(scene, *, settings=None, progress=False):
+def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
     """fit -> initial -> optimise -> group of a scene, without any file.
 
     Parameters
@@ -244,6 +256,8 @@ def run_pipeline(scene, *, settings=None, progress=False):
         Overrides of the scene's ``settings["materialise"]``.
     progress : bool or callable
         See :class:`Reporter`.
+    on_stage : callable, optional
+        ``on_stage(stage, fraction)`` as each of the first four :data:`STAGES` begins.
 
     Returns
     -------
@@ -253,11 +267,13 @@ def run_pipeline(scene, *, settings=None, progress=False):
     scene = as_scene(scene)
     ms = MaterialiseSettings.from_scene(scene, settings)
     mat = material(scene)
-    say = Reporter(progress)
+    say = Reporter(progress, on_stage)
+    say.begin("fit")
     fit = fit_stage(scene, progress=progress)
     report = fit.to_report()
     say("fit", "fit: max deviation {:.4g} m ({:.3%} of span)".format(report["max_deviation"], report["max_deviation_ratio"] or 0))
     mstage = materialise_stage(fit, ms, mat, say)
+    say.begin("group")
     gstage = group_stage(mstage, int(scene.materials), ms, say)
     cables = cable_net(edges=fit.edges, forces=fit.forces, lengths=fit.lengths, EA=float(ms.cable_EA))
     return PipelineResult(scene=scene, settings=ms, material=mat, fit=fit, materialise=mstage, grouped=gstage,
