@@ -6,8 +6,9 @@ The target is a spherical cap (2 m x 2 m in plan, sphere radius R = 2 m) with it
 boundary fixed on the sphere, under 500 Pa. A membrane in uniform tension under a uniform
 pressure is exactly a sphere, so the study measures the inflated membrane against the analytic
 sphere. The ``resolution`` sweep subdivides the target 1 and 2 times; a faceted sphere's error
-falls with h^2, so the observed order should be close to 2. Writes study.csv, study.md and
-study.png into OUTDIR (default ``out/study_refinement``). SI units.
+falls with h^2, so the observed order should be close to 2. ``study.run`` plans the runs, runs
+them in two worker processes and writes study.csv, study.md and study.png into OUTDIR (default
+``out/study_refinement``); its ``to_report()`` gives the observed order. SI units.
 """
 
 import os
@@ -35,11 +36,11 @@ def cap(n=2, a=1.0):
 if __name__ == "__main__":  # the study's worker processes import this file
     scene = Scene(target=cap(), supports="boundary", effects=[{"type": "pressure", "pressure": 500.0}],
                   material={"E": 5e7, "nu": 0.38, "thickness": 0.002}, materials=2)
-    tasks = study.plan(scene, sweeps={"resolution": ["level", [1, 2]]}, reference={"sphere": CENTRE + [R]},
-                       quick=True)
-    rows = study.run_study(tasks, workers=2, progress=False)
-    study.write_results(rows, outdir, title="spherical cap")
-    levels, errors, order = study.refinement_rate(rows, "surface_error")
+    result = study.run(scene, outdir, workers=2, title="spherical cap", sweeps={"resolution": ["level", [1, 2]]},
+                       reference={"sphere": CENTRE + [R]}, quick=True)
+    rows = result.rows
+    refinement = result.to_report()["refinement"]["surface_error"]
+    levels, order = refinement["levels"], refinement["order"]
     for level, row in zip(levels, sorted(rows, key=lambda r: r["level"])):
         print("level {:.0f}: {} vertices, surface error {:.4g} % of span, {:.1f} s".format(
             level, row["vertices"], 100 * row["surface_error"], row["total_time_s"]))
