@@ -363,6 +363,29 @@ def test_fully_slack_membrane_stays_at_rest():
     assert np.abs(res.stress).max() < 1e-12 * E and np.abs(res.reactions).max() < 1e-12 * E * H
 
 
+def test_slack_start_inflates_to_a_taut_centre_and_radial_wrinkles():
+    # a disc whose rim is drawn in by 1 %: slack at the start; inflated, its centre is taut and
+    # an outer ring wrinkles with radial tension (the hoop direction carries no compression)
+    V, T, rim = disc(1.0, 16)
+    x0 = V * [0.99, 0.99, 1.0]
+    model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=NU, wrinkling=True)
+    assert np.all(model.tension_state(x0)["state"] == 2)
+    res = model.solve(thickness=H, pressure=1.0, x0=x0, fixed_positions=x0[rim])
+    assert res.converged and res.info["criterion"] == "tolerance"
+    r = model.gradient(res.vertices, thickness=H, pressure=1.0).reshape(-1, 3)
+    free = np.ones(len(V), bool)
+    free[rim] = False
+    assert np.abs(r[free]).max() <= 1e-10 * np.abs(res.reactions).max()
+    assert res.stress[:, 1].min() >= 0.0
+    state, d = res.info["state"], res.info["wrinkle_direction"]
+    c = res.vertices[T].mean(axis=1)
+    radius = np.hypot(c[:, 0], c[:, 1])
+    assert np.all(state[radius < 0.5] == 0) and 0.2 < res.info["wrinkled_area_ratio"] < 0.9
+    wr = state == 1
+    radial = np.abs(np.sum(d[wr, :2] * c[wr, :2], axis=1)) / (np.linalg.norm(d[wr, :2], axis=1) * radius[wr])
+    assert radial.min() > 0.99
+
+
 def test_adjoint_with_wrinkled_faces_solves_the_regularised_tangent():
     V, T = grid(8)
     rim = np.where((np.abs(V[:, 0]) > 0.4999) | (np.abs(V[:, 1]) > 0.4999))[0]
