@@ -13,7 +13,11 @@ The energy is C1; its tangent is exact in each state (with the implicit derivati
 wrinkle strain). A wrinkled face has no stiffness against its lateral strain and a slack one none
 at all, so while any face is not taut the solver keeps ``mu >= 1e-8`` (only in the factorised
 matrix; residual, energy and the converged state are exact) and the adjoint solves with that same
-regularised tangent. With ``wrinkling=False`` (default) the law is plain SVK.
+regularised tangent. With ``wrinkling=False`` (default) the law is plain SVK. A known limit: with
+a non-conservative load (free-rim follower pressure, area load) the line search is on the residual
+norm, which is flat over slack regions, so such a solve should start from a taut state (e.g. the
+converged pressure-only state, as the pipeline does); from a slack start it may not converge
+(reported as such).
 
 Loads (each only computed when non-zero):
 
