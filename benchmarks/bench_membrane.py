@@ -1,4 +1,4 @@
-"""Benchmark of the membrane FEM on Hencky's clamped disc (about 1k, 10k and 50k triangles).
+"""Benchmark of the membrane FEM against Kratos: Hencky's disc, and a wrinkling annulus.
 
 Times model set-up (pattern, fill-reducing order), assembly, factorisation, Newton iterations and
 total for a solve from the flat, stress-free disc, a re-solve near the solution (+10 %
@@ -8,10 +8,28 @@ Cholesky factor of its symmetric part). When KratosMultiphysics and its
 StructuralMechanicsApplication are importable, Kratos' MembraneElement3D3N (with
 SurfaceLoadCondition3D3N pressure and a Newton-Raphson strategy) runs on the same meshes in the
 same run (in a subprocess, so that its OpenMP threads do not load our timings) and the ratios
-are printed.
+are printed. Kratos' linear solver is the best direct solver its installed wheels register, as a
+Kratos user would configure it (``"solver_type": "LinearSolversApplication.pardiso_lu"`` when the
+LinearSolversApplication was built with MKL, else its Eigen ``sparse_lu``, else the core's
+``skyline_lu_factorization``); the header prints which. The column "wr s" is the same solve of
+ours with the tension-field law on (``wrinkling=True``; the disc stays taut, so the result is
+the same) and "wr/plain" its time ratio.
 
-Usage: python benchmarks/bench_membrane.py [--sizes 13 41 91] [--kratos-limit 300]
-(sizes are numbers of rings; 6 r^2 triangles).
+Wrinkling case (``--wrinkle-sizes``, numbers of vertices per ring): the Stein-Hedgepeth annulus
+(hub radius 1 m, rim 50 m, E = 1 MPa, nu = 0.3, h = 1 mm, uniform pretension by a 1e-4
+pre-stretch of hub and rim, z held), the hub turned rigidly by the angle that gives the torque
+ratio m = M / (2 pi a^2 T) = 3 (found by our solver beforehand, untimed); both codes solve it
+from the unstressed shape with the final boundary positions: ours with ``wrinkling=True``,
+Kratos' MembraneElement3D3N with ``WrinklingLinear2DLaw`` (ConstitutiveLawsApplication) around
+``LinearElasticPlaneStress2DLaw`` by material modification (sub-properties). Printed: times,
+Newton iterations, the torque ratio each code's reactions give, the outer radius R/a of the
+wrinkled zone (area-equivalent, from the state of each face by the mixed criterion, evaluated
+on either solution with our model; Stein-Hedgepeth: 1.9025 at m = 3, b/a = 50), the number of
+faces whose state differs between the two solutions, and the largest displacement difference
+relative to the largest displacement.
+
+Usage: python benchmarks/bench_membrane.py [--sizes 13 41 91] [--wrinkle-sizes 32 90]
+[--kratos-limit 300] (sizes are numbers of rings of the disc; 6 r^2 triangles).
 """
 
 import argparse
@@ -54,8 +72,15 @@ def run_ours(V, T, rim, p):
     near = model.solve(thickness=H, pressure=1.1 * p, x0=res.vertices)
     # the pipeline's common case: concrete weight per current area on top (non-symmetric tangent)
     conc = model.solve(thickness=H, pressure=p, area_load=0.2 * p, x0=res.vertices)
+    t1 = time.perf_counter()
+    model_w = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=NU, wrinkling=True)
+    res_w = model_w.solve(thickness=H, pressure=p)
+    wr_total = time.perf_counter() - t1
     i = res.info
     return dict(
+        wr_total=wr_total,
+        wr_iterations=res_w.iterations,
+        wr_same=bool(np.allclose(res_w.vertices, res.vertices, rtol=0, atol=1e-9 * A)) and not np.any(res_w.info["state"]),
         setup=setup,
         assembly=i["time_assembly"],
         factorization=i["time_factorization"],
@@ -68,7 +93,7 @@ def run_ours(V, T, rim, p):
         conc_iterations=conc.iterations,
         conc_time=conc.time_s,
         w0=res.vertices[0, 2],
-        converged=res.converged and near.converged and conc.converged,
+        converged=res.converged and near.converged and conc.converged and res_w.converged,
     )
 
 
@@ -77,14 +102,7 @@ def run_kratos(V, T, rim, p, maxiter=100):
     (a flat start has a singular tangent). Returns time, iterations, centre deflection."""
     import KratosMultiphysics as KM
     import KratosMultiphysics.StructuralMechanicsApplication as SMA
-    from KratosMultiphysics.python_linear_solver_factory import ConstructSolver
 
-    try:
-        import KratosMultiphysics.LinearSolversApplication  # noqa: F401  (registers Eigen "sparse_lu")
-
-        solver_type = "sparse_lu"
-    except ImportError:
-        solver_type = "skyline_lu_factorization"
     KM.Logger.GetDefaultOutput().SetSeverity(KM.Logger.Severity.WARNING)
 
     t0 = time.perf_counter()
@@ -118,7 +136,34 @@ def run_kratos(V, T, rim, p, maxiter=100):
         for c in "XYZ":
             n.Fix(getattr(KM, "DISPLACEMENT_" + c))
     KM.VariableUtils().UpdateCurrentPosition(mp.Nodes)
-    solver = ConstructSolver(KM.Parameters('{"solver_type": "%s"}' % solver_type))
+    its, converged = kratos_newton(mp, maxiter)
+    elapsed = time.perf_counter() - t0
+    w0 = mp.GetNode(1).Z  # node 1 is the centre
+    return dict(time=elapsed, iterations=its, w0=w0, converged=converged, solver=kratos_solver_type())
+
+
+def kratos_solver_type():
+    """The best direct linear solver the installed Kratos wheels register (see module docstring)."""
+    import KratosMultiphysics as KM
+
+    try:
+        import KratosMultiphysics.LinearSolversApplication  # noqa: F401  (registers its solvers)
+    except ImportError:
+        return "skyline_lu_factorization"
+    factory = KM.LinearSolverFactory()
+    for name in ("pardiso_lu", "sparse_lu"):
+        if factory.Has(name):
+            return "LinearSolversApplication." + name
+    return "skyline_lu_factorization"
+
+
+def kratos_newton(mp, maxiter):
+    """Static Newton-Raphson of Kratos on model part ``mp`` (residual criterion 1e-10 relative,
+    1e-14 absolute, as ours); returns (iterations, converged)."""
+    import KratosMultiphysics as KM
+    from KratosMultiphysics.python_linear_solver_factory import ConstructSolver
+
+    solver = ConstructSolver(KM.Parameters('{"solver_type": "%s"}' % kratos_solver_type()))
     scheme = KM.ResidualBasedIncrementalUpdateStaticScheme()
     crit = KM.ResidualCriteria(1e-10, 1e-14)
     crit.SetEchoLevel(0)
@@ -128,11 +173,17 @@ def run_kratos(V, T, rim, p, maxiter=100):
     strategy.Initialize()
     mp.CloneTimeStep(1.0)
     mp.ProcessInfo[KM.STEP] = 1
-    strategy.Solve()
-    elapsed = time.perf_counter() - t0
+    strategy.InitializeSolutionStep()
+    strategy.Predict()
+    converged = strategy.SolveSolutionStep()
+    strategy.FinalizeSolutionStep()
     its = mp.ProcessInfo[KM.NL_ITERATION_NUMBER]
-    w0 = mp.GetNode(1).Z  # node 1 is the centre
-    return dict(time=elapsed, iterations=its, w0=w0, converged=its < maxiter)
+    return its, bool(converged) and its < maxiter
+
+
+def _last_json(out):
+    """The JSON line a worker printed (Kratos writes its own messages around it, also at exit)."""
+    return json.loads([line for line in out.splitlines() if line.startswith("{")][-1])
 
 
 def kratos_subprocess(rings, p):
@@ -140,7 +191,187 @@ def kratos_subprocess(rings, p):
     out = subprocess.run(
         [sys.executable, __file__, "--kratos-worker", str(rings)], capture_output=True, text=True, check=True
     ).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    return _last_json(out)
+
+
+# -- wrinkling case: Stein-Hedgepeth annulus ------------------------------------------------------
+ANN_A, ANN_B, ANN_STRETCH, ANN_M = 1.0, 50.0, 1.0 + 1e-4, 3.0
+
+
+def annulus(nth, seed=1):
+    """Polar mesh of the annulus ANN_A <= r <= ANN_B: rings in geometric progression of ratio about
+    1 + 6.4 / nth, nth vertices per ring (every other ring turned by half a step), interior
+    vertices moved radially at random by up to 0.3 of the ring spacing. Returns V, T, hub, rim."""
+    q = 6.4 / nth
+    nr = int(np.ceil(np.log(ANN_B / ANN_A) / np.log(1 + q)))
+    radii = ANN_A * (ANN_B / ANN_A) ** (np.arange(nr + 1) / nr)
+    rng = np.random.default_rng(seed)
+    pts, tris = [], []
+    for i, r in enumerate(radii):
+        t = 2 * np.pi * (np.arange(nth) + 0.5 * (i % 2)) / nth
+        rr = np.full(nth, r)
+        if 0 < i < nr:
+            rr *= 1 + 0.3 * np.log(ANN_B / ANN_A) / nr * rng.uniform(-1, 1, nth)
+        pts.append(np.c_[rr * np.cos(t), rr * np.sin(t), np.zeros(nth)])
+    for i in range(nr):
+        for j in range(nth):
+            a0, a1 = i * nth + j, i * nth + (j + 1) % nth
+            b0, b1 = a0 + nth, a1 + nth
+            tris += [[a0, a1, b0], [a1, b1, b0]] if i % 2 == 0 else [[a0, a1, b1], [a0, b1, b0]]
+    return np.vstack(pts), np.array(tris), np.arange(nth), np.arange(nr * nth, (nr + 1) * nth)
+
+
+def annulus_targets(V, hub, rim, beta):
+    """Final positions of hub (pre-stretched and turned by beta, rad) and rim (pre-stretched)."""
+    c, s = np.cos(beta), np.sin(beta)
+    rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.r_[ANN_STRETCH * V[hub] @ rot, ANN_STRETCH * V[rim]]
+
+
+def torque_ratio(x, reactions, hub):
+    """m = M / (2 pi a^2 T) from the hub reactions (N) at positions x (m)."""
+    tension = E * H / (1 - NU) * (ANN_STRETCH**2 - 1) / 2
+    torque = abs(np.sum(x[hub, 0] * reactions[hub, 1] - x[hub, 1] * reactions[hub, 0]))
+    return torque / (2 * np.pi * (ANN_STRETCH * ANN_A) ** 2 * tension)
+
+
+def annulus_model(V, T, hub, rim):
+    fd = np.zeros((len(V), 3), bool)
+    fd[:, 2] = True
+    return MembraneModel(rest_vertices=V, triangles=T, fixed=np.r_[hub, rim], E=E, nu=NU, fixed_dofs=fd, wrinkling=True)
+
+
+def annulus_beta(V, T, hub, rim):
+    """Hub rotation (rad) giving m = ANN_M with our solver (secant, warm-started; untimed)."""
+    model = annulus_model(V, T, hub, rim)
+    x = ANN_STRETCH * V
+
+    def m_of(beta):
+        nonlocal x
+        res = model.solve(thickness=H, x0=x, fixed_positions=annulus_targets(V, hub, rim, beta), maxiter=100)
+        x = res.vertices
+        return torque_ratio(res.vertices, res.reactions, hub)
+
+    tension = E * H / (1 - NU) * (ANN_STRETCH**2 - 1) / 2
+    torque = ANN_M * 2 * np.pi * ANN_A**2 * tension
+    b0 = torque / (4 * np.pi * E * H / (2 * (1 + NU))) * (1 / ANN_A**2 - 1 / ANN_B**2)  # taut torsion
+    b1 = 1.2 * b0
+    m0, m1 = m_of(b0), m_of(b1)
+    while abs(m1 / ANN_M - 1) > 1e-6:
+        b0, b1 = b1, b1 + (ANN_M - m1) * (b1 - b0) / (m1 - m0)
+        m0, m1 = m1, m_of(b1)
+    return b1
+
+
+def run_ours_wrinkle(V, T, hub, rim, beta):
+    """Ours with wrinkling on, from the unstressed annulus to the final boundary positions."""
+    t0 = time.perf_counter()
+    model = annulus_model(V, T, hub, rim)
+    res = model.solve(thickness=H, fixed_positions=annulus_targets(V, hub, rim, beta), maxiter=100)
+    elapsed = time.perf_counter() - t0
+    return dict(time=elapsed, iterations=res.iterations, converged=res.converged, x=res.vertices,
+                m=torque_ratio(res.vertices, res.reactions, hub), model=model, load_steps=res.load_steps)
+
+
+def run_kratos_wrinkle(nth, beta, maxiter=200):
+    """Kratos MembraneElement3D3N with WrinklingLinear2DLaw (around LinearElasticPlaneStress2DLaw,
+    as sub-properties) on the same annulus, from the unstressed shape with the boundary
+    displacements prescribed."""
+    import KratosMultiphysics as KM
+    import KratosMultiphysics.StructuralMechanicsApplication as SMA
+    import KratosMultiphysics.ConstitutiveLawsApplication as CLA
+
+    KM.Logger.GetDefaultOutput().SetSeverity(KM.Logger.Severity.WARNING)
+    V, T, hub, rim = annulus(nth)
+    fixed = np.r_[hub, rim]
+    u_fixed = annulus_targets(V, hub, rim, beta) - V[fixed]
+    t0 = time.perf_counter()
+    model = KM.Model()
+    mp = model.CreateModelPart("annulus")
+    mp.ProcessInfo[KM.DOMAIN_SIZE] = 3
+    for var in (KM.DISPLACEMENT, KM.REACTION, KM.VOLUME_ACCELERATION):
+        mp.AddNodalSolutionStepVariable(var)
+    for i, (x, y, z) in enumerate(V):
+        mp.CreateNewNode(i + 1, x, y, z)
+    for c in "XYZ":
+        KM.VariableUtils().AddDof(getattr(KM, "DISPLACEMENT_" + c), getattr(KM, "REACTION_" + c), mp)
+    prop, base = mp.GetProperties()[1], mp.GetProperties()[2]
+    for pr in (prop, base):
+        pr.SetValue(KM.YOUNG_MODULUS, E)
+        pr.SetValue(KM.POISSON_RATIO, NU)
+        pr.SetValue(KM.THICKNESS, H)
+        pr.SetValue(KM.DENSITY, 1.0)
+    base.SetValue(KM.CONSTITUTIVE_LAW, SMA.LinearElasticPlaneStress2DLaw())
+    prop.SetValue(KM.CONSTITUTIVE_LAW, CLA.WrinklingLinear2DLaw())
+    prop.AddSubProperties(base)
+    for e, tri in enumerate(T):
+        mp.CreateNewElement("MembraneElement3D3N", e + 1, [int(v) + 1 for v in tri], prop)
+    for node in mp.Nodes:
+        node.Fix(KM.DISPLACEMENT_Z)
+    for i, u in zip(fixed, u_fixed):
+        node = mp.GetNode(int(i) + 1)
+        for k, c in enumerate("XY"):
+            node.Fix(getattr(KM, "DISPLACEMENT_" + c))
+            node.SetSolutionStepValue(getattr(KM, "DISPLACEMENT_" + c), float(u[k]))
+    its, converged = kratos_newton(mp, maxiter)
+    elapsed = time.perf_counter() - t0
+    x = np.array([[n.X, n.Y, n.Z] for n in mp.Nodes])
+    r = np.array([[n.GetSolutionStepValue(getattr(KM, "REACTION_" + c)) for c in "XYZ"] for n in mp.Nodes])
+    return dict(time=elapsed, iterations=its, converged=converged, x=x.tolist(), m=torque_ratio(x, r, hub),
+                solver=kratos_solver_type(), threads=KM.ParallelUtilities.GetNumThreads())
+
+
+def kratos_wrinkle_subprocess(nth, beta):
+    out = subprocess.run(
+        [sys.executable, __file__, "--kratos-wrinkle-worker", str(nth), repr(float(beta))], capture_output=True, text=True, check=True
+    ).stdout
+    return _last_json(out)
+
+
+def kratos_info():
+    """Linear solver and thread count of the installed Kratos (in a subprocess)."""
+    out = subprocess.run([sys.executable, __file__, "--kratos-info"], capture_output=True, text=True, check=True).stdout
+    return _last_json(out)
+
+
+def wrinkle_table(sizes, have_kratos):
+    print(
+        f"\nWrinkling: Stein-Hedgepeth annulus b/a = {ANN_B / ANN_A:g}, torque ratio m = {ANN_M:g}, pre-stretch "
+        f"{ANN_STRETCH - 1:g}, nu = {NU}, from the unstressed shape; times in s",
+        flush=True,
+    )
+    head = f"{'triangles':>9} {'ours s':>7} {'its':>4} {'m':>8} {'R/a':>6}"
+    if have_kratos:
+        head += f" | {'Kratos s':>8} {'Kr it':>5} {'Kr m':>8} {'Kr R/a':>6} {'#states':>8} {'max|du|/max|u|':>14} {'ratio':>6}"
+    print(head, flush=True)
+    for nth in sizes:
+        V, T, hub, rim = annulus(nth)
+        beta = annulus_beta(V, T, hub, rim)
+        o = run_ours_wrinkle(V, T, hub, rim, beta)
+        area = 0.5 * np.linalg.norm(np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]]), axis=1)
+
+        def wrinkled_radius(state):  # area-equivalent outer radius of the wrinkled zone, m
+            return np.sqrt(ANN_A**2 + area[state == 1].sum() / np.pi)
+
+        state = o["model"].tension_state(o["x"])["state"]
+        line = f"{len(T):>9} {o['time']:>7.3f} {o['iterations']:>4} {o['m']:>8.5f} {wrinkled_radius(state):>6.4f}"
+        line += "" if o["converged"] else " (not converged)"
+        if have_kratos:
+            try:
+                kr = kratos_wrinkle_subprocess(nth, beta)
+                xk = np.array(kr["x"])
+                state_k = o["model"].tension_state(xk)["state"]
+                u = o["x"] - V
+                du = np.abs(xk - o["x"]).max() / np.abs(u).max()
+                flag = "" if kr["converged"] else " (not converged)"
+                line += (
+                    f" | {kr['time']:>8.2f} {kr['iterations']:>5} {kr['m']:>8.5f} {wrinkled_radius(state_k):>6.4f} "
+                    f"{int(np.sum(state_k != state)):>8} {du:>14.2e} "
+                    f"{kr['time'] / o['time']:>5.0f}x{flag}"
+                )
+            except Exception as exc:  # report, do not hide
+                line += f" | Kratos failed: {type(exc).__name__}: {exc}"
+        print(line, flush=True)
 
 
 def main():
@@ -148,8 +379,20 @@ def main():
     ap.add_argument("--sizes", type=int, nargs="+", default=[13, 41, 91], help="rings of the disc meshes")
     ap.add_argument("--kratos-limit", type=float, default=300.0, help="skip Kratos on larger meshes once a run took longer (s)")
     ap.add_argument("--no-kratos", action="store_true")
+    ap.add_argument("--wrinkle-sizes", type=int, nargs="*", default=[32, 90], help="vertices per ring of the annulus meshes")
     ap.add_argument("--kratos-worker", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--kratos-wrinkle-worker", nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--kratos-info", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.kratos_info:
+        import KratosMultiphysics as KM
+
+        print(json.dumps(dict(solver=kratos_solver_type(), threads=KM.ParallelUtilities.GetNumThreads())))
+        return
+    if args.kratos_wrinkle_worker:
+        kr = run_kratos_wrinkle(int(args.kratos_wrinkle_worker[0]), float(args.kratos_wrinkle_worker[1]))
+        print(json.dumps(kr))
+        return
     if args.kratos_worker:
         V, T, rim = disc(A, args.kratos_worker)
         print(json.dumps(run_kratos(V, T, rim, LOAD * E * H / A)))
@@ -165,10 +408,13 @@ def main():
     w_exact = K_HENCKY * A * LOAD ** (1 / 3)
     head = (
         f"{'triangles':>9} {'setup':>7} {'assembly':>8} {'factor':>7} {'#fact':>5} {'Newton':>6} {'total':>7} "
-        f"{'near it':>7} {'near s':>7} {'conc it':>7} {'conc s':>7} {'w0 err':>7}"
+        f"{'near it':>7} {'near s':>7} {'conc it':>7} {'conc s':>7} {'w0 err':>7} {'wr s':>7} {'wr/plain':>8}"
     )
     if have_kratos:
         head += f" | {'Kratos s':>8} {'Kr it':>5} {'Kr w0 err':>9} {'ratio':>7}"
+    if have_kratos:
+        info = kratos_info()
+        print(f"Kratos: linear solver {info['solver']}, {info['threads']} OpenMP threads", flush=True)
     print(f"Hencky disc, p a/(E h) = {LOAD:g}, nu = {NU}, times in s (w0 err vs K = {K_HENCKY})", flush=True)
     print(head, flush=True)
     kratos_time = 0.0
@@ -179,7 +425,9 @@ def main():
             f"{len(T):>9} {o['setup']:>7.3f} {o['assembly']:>8.3f} {o['factorization']:>7.3f} {o['factorizations']:>5} "
             f"{o['iterations']:>6} {o['total']:>7.3f} {o['near_iterations']:>7} {o['near_time']:>7.3f} "
             f"{o['conc_iterations']:>7} {o['conc_time']:>7.3f} "
-            f"{o['w0'] / w_exact - 1:>+7.2%}" + ("" if o["converged"] else " (not converged)")
+            f"{o['w0'] / w_exact - 1:>+7.2%} {o['wr_total']:>7.3f} {o['wr_total'] / o['total']:>8.2f}"
+            + ("" if o["wr_same"] else " (wrinkling changed the taut result)")
+            + ("" if o["converged"] else " (not converged)")
         )
         if have_kratos:
             if kratos_time > args.kratos_limit:
@@ -196,6 +444,8 @@ def main():
                 except Exception as exc:  # report, do not hide
                     line += f" | Kratos failed: {type(exc).__name__}: {exc}"
         print(line, flush=True)
+    if args.wrinkle_sizes:
+        wrinkle_table(args.wrinkle_sizes, have_kratos)
     if not have_kratos:
         print("(no Kratos comparison: --no-kratos, or KratosMultiphysics + KratosStructuralMechanicsApplication not installed)")
 

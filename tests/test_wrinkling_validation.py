@@ -167,7 +167,7 @@ class AnnulusFEM:
         c, s = np.cos(beta), np.sin(beta)
         hub = PRESTRETCH * self.V[self.hub] @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
         res = self.model.solve(thickness=H, x0=self.x, fixed_positions=np.r_[hub, PRESTRETCH * self.V[self.rim]], maxiter=100)
-        self.x = res.vertices
+        self.x, self.beta = res.vertices, beta
         X, F = res.vertices[self.hub], res.reactions[self.hub]
         torque = abs(np.sum(X[:, 0] * F[:, 1] - X[:, 1] * F[:, 0]))
         return torque / (2 * np.pi * (PRESTRETCH * A_HUB) ** 2 * self.tension), res
