@@ -249,83 +249,165 @@ def tube_mesh(nth, nx, ncap):
     return np.vstack(pts), np.array(tris), np.arange(nth), np.arange(nx * nth, (nx + 1) * nth)
 
 
+def comer_levy_curvature(M, p, R, Y):
+    """Bending curvature (1/m) of an inflated tube section under moment M (N m), by tension-field
+    beam theory (Comer & Levy 1963): axial membrane force Y kappa R (cos(theta) - cos(theta0)) on
+    the taut part |theta| < theta0 of the section (theta from the tension side), zero on the
+    wrinkled part; the axial balance with p pi R^2 and the moment give
+    M / (p pi R^3) = (theta0 - sin theta0 cos theta0) / (2 (sin theta0 - theta0 cos theta0)),
+    kappa = p pi / (2 Y (sin theta0 - theta0 cos theta0)); M / (E I) below the onset."""
+    if M <= p * np.pi * R**3 / 2:
+        return M / (Y * np.pi * R**3)
+    mu = M / (p * np.pi * R**3)
+    if mu >= 1.0:
+        return np.inf
+    t0 = brentq(lambda t: (t - np.sin(t) * np.cos(t)) / (2 * (np.sin(t) - t * np.cos(t))) - mu, 1e-3, np.pi, xtol=1e-15)
+    return p * np.pi / (2 * Y * (np.sin(t0) - t0 * np.cos(t0)))
+
+
+def comer_levy_deflection(P, p, R, L, Y, nu):
+    """Tip deflection (m) of the cantilever under tip load P (N): bending by
+    :func:`comer_levy_curvature` integrated along the span, and the taut tube's shear
+    deflection P L / (G h pi R) (the shear area of a thin tube is half its wall). Returns
+    (bending, shear)."""
+    from scipy.integrate import quad
+
+    x_onset = L - p * np.pi * R**3 / (2 * P)
+    pts = [x_onset] if 0 < x_onset < L else None
+    bending = quad(lambda x: comer_levy_curvature(P * (L - x), p, R, Y) * (L - x), 0, L, points=pts, limit=200)[0]
+    return bending, P * L / (Y / (2 * (1 + nu)) * np.pi * R)
+
+
+class CantileverTube:
+    """The inflated tube of :func:`tube_mesh` (wrinkling on), root ring held at the radius of the
+    inflated closed tube (no hoop restraint there), pressure P_TUBE, vertical tip load on the
+    tip ring as the shear flow of a thin tube, P cos(theta) / (pi R) along the ring's tangent
+    (resultant -P e_z, no torque, no moment about the axis)."""
+
+    def __init__(self, nth=32, nx=40, ncap=8):
+        V, T, self.root, self.tip = tube_mesh(nth, nx, ncap)
+        self.V, self.T, self.nth = V, T, nth
+        self.model = MembraneModel(rest_vertices=V, triangles=T, fixed=self.root, E=E_TUBE, nu=NU, wrinkling=True)
+        hoop = P_TUBE * R_TUBE / (E_TUBE * H_TUBE) * (1 - NU / 2)
+        self.x_root = V[self.root] * [1.0, 1 + hoop, 1 + hoop]
+        self.theta = np.arctan2(V[self.tip, 2], V[self.tip, 1])
+        inflated = self.model.solve(thickness=H_TUBE, pressure=P_TUBE, fixed_positions=self.x_root, maxiter=100)
+        self.inflated = inflated
+
+    def tip_load(self, P):
+        f = np.zeros_like(self.V)
+        q = -(P / np.pi) * (2 * np.pi / self.nth) * np.cos(self.theta)
+        f[self.tip, 1], f[self.tip, 2] = -q * np.sin(self.theta), q * np.cos(self.theta)
+        return f
+
+    def solve(self, P, x0=None, **kw):
+        """Returns (result, root moment about y (N m), tip deflection from the inflated state (m))."""
+        x0 = self.inflated.vertices if x0 is None else x0
+        kw.setdefault("maxiter", 100)
+        res = self.model.solve(thickness=H_TUBE, pressure=P_TUBE, point_loads=self.tip_load(P), x0=x0, fixed_positions=self.x_root, **kw)
+        X, F = res.vertices[self.root], res.reactions[self.root]
+        moment = -np.sum(X[:, 2] * F[:, 0] - X[:, 0] * F[:, 2])
+        w = -(res.vertices[self.tip, 2] - self.inflated.vertices[self.tip, 2]).mean()
+        return res, moment, w
+
+    def onset(self, rel=2e-3):
+        """Bisection on P between a taut and a wrinkled state; returns (taut, wrinkled) solves."""
+        M_onset = P_TUBE * np.pi * R_TUBE**3 / 2
+        lo, hi = 0.8 * M_onset / L_TUBE, 1.2 * M_onset / L_TUBE
+        res_lo, res_hi = self.solve(lo), self.solve(hi)
+        assert np.all(res_lo[0].info["state"] == 0) and np.any(res_hi[0].info["state"] == 1)
+        while hi - lo > rel * M_onset / L_TUBE:
+            mid = 0.5 * (lo + hi)
+            r = self.solve(mid)
+            if np.any(r[0].info["state"] == 1):
+                hi, res_hi = mid, r
+            else:
+                lo, res_lo = mid, r
+        return (lo, res_lo), (hi, res_hi)
+
+
 def test_comer_levy_tube_wrinkling_onset_and_capacity():
-    nth, nx, ncap = 32, 40, 8
-    V, T, root_ring, tip_ring = tube_mesh(nth, nx, ncap)
-    model = MembraneModel(rest_vertices=V, triangles=T, fixed=root_ring, E=E_TUBE, nu=NU, wrinkling=True)
-    # the root ring held at the radius of the inflated closed tube (no hoop restraint there)
-    hoop = P_TUBE * R_TUBE / (E_TUBE * H_TUBE) * (1 - NU / 2)
-    x_root = V[root_ring] * [1.0, 1 + hoop, 1 + hoop]
-    theta = np.arctan2(V[tip_ring, 2], V[tip_ring, 1])
+    tube = CantileverTube()
+    V, T = tube.V, tube.T
+    assert np.all(tube.inflated.info["state"] == 0)
     M_onset, M_collapse = P_TUBE * np.pi * R_TUBE**3 / 2, P_TUBE * np.pi * R_TUBE**3
     P_collapse = M_collapse / L_TUBE
 
-    def tip_load(P):
-        """Vertical tip load P (N, along -z) as the shear flow of a thin tube, P cos(theta) / (pi R)
-        along the ring's tangent: resultant -P e_z, no torque, no moment about the axis."""
-        f = np.zeros_like(V)
-        q = -(P / np.pi) * (2 * np.pi / nth) * np.cos(theta)
-        f[tip_ring, 1], f[tip_ring, 2] = -q * np.sin(theta), q * np.cos(theta)
-        return f
-
-    def solve(P, x0):
-        res = model.solve(thickness=H_TUBE, pressure=P_TUBE, point_loads=tip_load(P), x0=x0, fixed_positions=x_root, maxiter=100)
-        X, F = res.vertices[root_ring], res.reactions[root_ring]
-        return res, -np.sum(X[:, 2] * F[:, 0] - X[:, 0] * F[:, 2])  # root moment about y, N m
-
-    inflated, _ = solve(0.0, None)
-    assert np.all(inflated.info["state"] == 0)
-    x_inf = inflated.vertices
-
-    def run(P, x0=x_inf):
-        res, moment = solve(P, x0)
-        w = -(res.vertices[tip_ring, 2] - x_inf[tip_ring, 2]).mean()
-        return res, moment, w
-
-    # onset: bisection on P between a taut and a wrinkled state (to 0.2 % of the onset load)
-    lo, hi = 0.8 * M_onset / L_TUBE, 1.2 * M_onset / L_TUBE
-    res_lo, res_hi = run(lo), run(hi)
-    assert np.all(res_lo[0].info["state"] == 0) and np.any(res_hi[0].info["state"] == 1)
-    while hi - lo > 2e-3 * M_onset / L_TUBE:
-        mid = 0.5 * (lo + hi)
-        r = run(mid)
-        if np.any(r[0].info["state"] == 1):
-            hi, res_hi = mid, r
-        else:
-            lo, res_lo = mid, r
+    (lo, res_lo), (hi, res_hi) = tube.onset()
     assert res_hi[1] / M_onset == pytest.approx(1.0, abs=0.05), res_hi[1] / M_onset
     # the first wrinkles are at the root, on the compressive (bottom) side
     state = res_hi[0].info["state"]
     centroids = V[T[state == 1]].mean(axis=1)
     assert np.all(centroids[:, 0] < 0.1 * L_TUBE) and np.all(centroids[:, 2] < 0)
-    # below onset the curve is linear (taut): equal secant stiffness at half and at the onset load
-    w_half = run(0.5 * lo)[2]
+    # below the onset: a linear (taut) curve, the beam with its shear deflection
+    w_half = tube.solve(0.5 * lo)[2]
     assert (0.5 * lo / w_half) == pytest.approx(lo / res_lo[2], rel=2e-3)
+    bending, shear = comer_levy_deflection(0.5 * lo, P_TUBE, R_TUBE, L_TUBE, E_TUBE * H_TUBE, NU)
+    assert w_half == pytest.approx(bending + shear, rel=0.01)
     stiffness0 = lo / res_lo[2]
 
     # the load-deflection curve towards the capacity p pi R^3 / L
     x = res_hi[0].vertices
+    fracs = (0.6, 0.7, 0.8, 0.9, 0.95, 0.98)
     moments, deflections = [], []
-    for frac in (0.6, 0.7, 0.8, 0.9, 0.95, 0.98):
-        res, moment, w = run(frac * P_collapse, x)
+    for frac in fracs:
+        res, moment, w = tube.solve(frac * P_collapse, x)
         x = res.vertices
         moments.append(moment)
         deflections.append(w)
         assert moment < M_collapse  # the root moment stays below the collapse moment
         assert np.any(res.info["state"] == 1)
-    secant = np.array([f * P_collapse for f in (0.6, 0.7, 0.8, 0.9, 0.95, 0.98)]) / np.array(deflections)
+    secant = np.array(fracs) * P_collapse / np.array(deflections)
     assert np.all(np.diff(secant) < 0) and secant[0] < stiffness0  # it softens after the onset
     assert deflections[-1] > 3 * 0.98 * P_collapse / stiffness0  # ... strongly near the capacity
     assert moments[-1] > 0.95 * M_collapse  # the moment approaches p pi R^3
     # beyond the capacity Newton finds no equilibrium
-    beyond = model.solve(
-        thickness=H_TUBE,
-        pressure=P_TUBE,
-        point_loads=tip_load(1.1 * P_collapse),
-        x0=x,
-        fixed_positions=x_root,
-        maxiter=60,
-        load_stepping=False,
-        raise_on_failure=False,
-    )
+    beyond = tube.solve(1.1 * P_collapse, x, maxiter=60, load_stepping=False, raise_on_failure=False)[0]
     assert not beyond.converged
+
+
+def _report():
+    """Print the tables of docs/validation_wrinkling.md."""
+    print("Stein-Hedgepeth annulus, nu = 0.3: R/a of the small-strain system")
+    print("| m | issue 15 | b/a = infinity | b/a = 50 |")
+    print("|---:|---:|---:|---:|")
+    for m, r in zip(ISSUE_M, ISSUE_R):
+        print(f"| {m:g} | {r:.5f} | {stein_hedgepeth_radius(m, NU):.5f} | {stein_hedgepeth_radius(m, NU, B_RIM / A_HUB):.5f} |")
+    print("\nFEM (b/a = 50, pre-stretch 1e-4): wrinkled-zone radius R/a from the face states (error vs b/a = 50 system)")
+    levels = [(0.2, 32), (0.1, 64), (0.05, 128)]
+    rows = {m: [] for m in ISSUE_M}
+    sizes, rms = [], []
+    for q, nth in levels:
+        fem = AnnulusFEM(q, nth, seed=1)
+        sizes.append(len(fem.T))
+        e = []
+        for m in ISSUE_M:
+            R, _ = fem.wrinkled_radius(fem.solve_for(m))
+            e.append(R / stein_hedgepeth_radius(m, NU, B_RIM / A_HUB) - 1)
+            rows[m].append(f"{R:.4f} ({e[-1]:+.2%})")
+        rms.append(np.sqrt(np.mean(np.square(e))))
+    print("| m | " + " | ".join(f"{n} triangles" for n in sizes) + " |")
+    print("|---:|" + "---:|" * len(sizes))
+    for m in ISSUE_M:
+        print(f"| {m:g} | " + " | ".join(rows[m]) + " |")
+    print("| rms error | " + " | ".join(f"{r:.2%}" for r in rms) + " |")
+    tube = CantileverTube()
+    M_onset, M_collapse = P_TUBE * np.pi * R_TUBE**3 / 2, P_TUBE * np.pi * R_TUBE**3
+    P_collapse = M_collapse / L_TUBE
+    (lo, _), (hi, res_hi) = tube.onset()
+    print(f"\nComer-Levy tube ({len(tube.T)} triangles): first wrinkled face between P = {lo / P_collapse:.4f} and "
+          f"{hi / P_collapse:.4f} p pi R^3 / L; root moment there {res_hi[1] / M_onset:.4f} p pi R^3 / 2")
+    print("| P / (p pi R^3 / L) | root moment / (p pi R^3) | tip deflection (mm) | Comer-Levy bending (mm) | + taut shear (mm) | wrinkled faces |")
+    print("|---:|---:|---:|---:|---:|---:|")
+    x = None
+    for f in (0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98):
+        res, M, w = tube.solve(f * P_collapse, x)
+        x = res.vertices
+        b, s = comer_levy_deflection(f * P_collapse, P_TUBE, R_TUBE, L_TUBE, E_TUBE * H_TUBE, NU)
+        print(f"| {f:.2f} | {M / M_collapse:.4f} | {w * 1e3:.2f} | {b * 1e3:.2f} | {(b + s) * 1e3:.2f} | {int(np.sum(res.info['state'] == 1))} |")
+    beyond = tube.solve(1.1 * P_collapse, x, maxiter=60, load_stepping=False, raise_on_failure=False)[0]
+    print(f"P = 1.1 p pi R^3 / L: converged {beyond.converged} ({beyond.iterations} Newton iterations, residual {beyond.residual:.3g} N)")
+
+
+if __name__ == "__main__":
+    _report()
