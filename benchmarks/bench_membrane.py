@@ -260,11 +260,16 @@ def _last_json(out):
     return json.loads([line for line in out.splitlines() if line.startswith("{")][-1])
 
 
+KRATOS_ENV = None  # environment of the Kratos subprocesses (OMP_NUM_THREADS from --kratos-threads)
+
+
+def _kratos_run(*args):
+    return subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True, check=True, env=KRATOS_ENV).stdout
+
+
 def kratos_subprocess(rings, p):
     """Run Kratos in its own process: its OpenMP threads would otherwise slow our solver."""
-    out = subprocess.run(
-        [sys.executable, __file__, "--kratos-worker", str(rings)], capture_output=True, text=True, check=True
-    ).stdout
+    out = _kratos_run("--kratos-worker", str(rings))
     return _last_json(out)
 
 
@@ -396,15 +401,13 @@ def run_kratos_wrinkle(nth, beta, maxiter=200):
 
 
 def kratos_wrinkle_subprocess(nth, beta):
-    out = subprocess.run(
-        [sys.executable, __file__, "--kratos-wrinkle-worker", str(nth), repr(float(beta))], capture_output=True, text=True, check=True
-    ).stdout
+    out = _kratos_run("--kratos-wrinkle-worker", str(nth), repr(float(beta)))
     return _last_json(out)
 
 
 def kratos_info():
     """Linear solver and thread count of the installed Kratos (in a subprocess)."""
-    out = subprocess.run([sys.executable, __file__, "--kratos-info"], capture_output=True, text=True, check=True).stdout
+    out = _kratos_run("--kratos-info")
     return _last_json(out)
 
 
@@ -453,6 +456,7 @@ def main():
     ap.add_argument("--sizes", type=int, nargs="+", default=[13, 41, 91], help="rings of the disc meshes")
     ap.add_argument("--kratos-limit", type=float, default=300.0, help="skip Kratos on larger meshes once a run took longer (s)")
     ap.add_argument("--no-kratos", action="store_true")
+    ap.add_argument("--kratos-threads", type=int, help="OMP_NUM_THREADS for Kratos (default: Kratos' own, all cores)")
     ap.add_argument("--wrinkle-sizes", type=int, nargs="*", default=[32, 90], help="vertices per ring of the annulus meshes")
     ap.add_argument("--wrinkling-rings", type=int, default=41, help="rings of the disc of the wrinkling comparison")
     ap.add_argument("--wrinkling-grid", type=int, default=71, help="divisions of the square of the wrinkling comparison")
@@ -461,6 +465,9 @@ def main():
     ap.add_argument("--kratos-wrinkle-worker", nargs=2, help=argparse.SUPPRESS)
     ap.add_argument("--kratos-info", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    global KRATOS_ENV
+    if args.kratos_threads:
+        KRATOS_ENV = dict(os.environ, OMP_NUM_THREADS=str(args.kratos_threads))
     if args.kratos_info:
         import KratosMultiphysics as KM
 
