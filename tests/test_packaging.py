@@ -54,8 +54,10 @@ def test_stock_proxy_starts_this_service(autoreload):
         # the loopback-only service's identity call answers: this is compas_pneuform's server
         assert proxy._server.identify()["service"] == "compas_pneuform"
         assert proxy.ping() == "pong"
+        process = proxy._process
+    process.wait(timeout=30)  # the proxy stops the server it started (it does not wait for the exit)
     with pytest.raises(OSError):
-        socket.create_connection(("127.0.0.1", port), timeout=1.0).close()  # stopped on exit
+        socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
 
 
 def test_stock_proxy_with_the_default_compas_service():
