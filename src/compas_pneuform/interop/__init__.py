@@ -7,7 +7,9 @@
 * :mod:`compas_pneuform.interop.jobs` -- long calls as background jobs (start, progress, result,
   cancel);
 * :mod:`compas_pneuform.interop.ghpython` -- the Grasshopper components' glue
-  (also importable as ``compas_pneuform.ghpython``).
+  (also importable as ``compas_pneuform.ghpython``);
+* :mod:`compas_pneuform.interop.background` -- a component's long call as a job it polls;
+* ``components/`` -- the Grasshopper component sources (input of the componentizer).
 
 Nothing is imported here, so Rhino's own Python can import the Rhino-side modules without numpy.
 """
