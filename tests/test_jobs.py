@@ -22,17 +22,12 @@ KEYS = [("fit", "max_deviation"), ("fit", "iterations"), ("materialise", "max_de
 
 
 def _alive(pid):
-    if sys.platform.startswith("linux"):
-        try:
-            with open("/proc/{}/stat".format(pid)) as f:
-                return f.read().split(") ", 1)[1].split()[0] != "Z"  # a zombie has stopped working
-        except OSError:
-            return False
+    """True while process ``pid`` exists and is not a zombie (it has stopped working)."""
+    psutil = pytest.importorskip("psutil")  # os.kill(pid, 0) would terminate the process on Windows
     try:
-        os.kill(pid, 0)
-    except OSError:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
         return False
-    return True
 
 
 @pytest.fixture(scope="module")
