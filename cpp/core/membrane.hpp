@@ -86,9 +86,11 @@ void svk_stress(const RestMetric<T>& m, U g11, U g12, U g22, double c, double nu
   W = 0.5 * (S[0] * e11 + 2.0 * S[1] * e12 + S[2] * e22);
 }
 
-// Element energy and internal nodal forces f (9, node-major) at current positions x.
-template <class T>
-T svk_force(const RestMetric<T>& m, const double x[3][3], double t, double c, double nu, T f[9]) {
+// Element energy t A0 W and internal nodal forces f (9, node-major) at current positions x for
+// a stress law ``law(g11, g12, g22, S, W)`` of the current metric (contravariant PK2 S, energy
+// density W): f1 = t A0 (S11 e1 + S12 e2), f2 = t A0 (S12 e1 + S22 e2), f0 = -(f1 + f2).
+template <class T, class Law>
+T membrane_force(const RestMetric<T>& m, const double x[3][3], double t, T f[9], Law&& law) {
   double e1[3], e2[3];
   for (int k = 0; k < 3; ++k) {
     e1[k] = x[1][k] - x[0][k];
@@ -98,7 +100,7 @@ T svk_force(const RestMetric<T>& m, const double x[3][3], double t, double c, do
   double g12 = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2];
   double g22 = e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2];
   T S[3], W;
-  svk_stress(m, g11, g12, g22, c, nu, S, W);
+  law(g11, g12, g22, S, W);
   T tA = t * m.A0;
   for (int k = 0; k < 3; ++k) {
     T f1 = tA * (S[0] * e1[k] + S[1] * e2[k]);
@@ -108,6 +110,14 @@ T svk_force(const RestMetric<T>& m, const double x[3][3], double t, double c, do
     f[k] = -(f1 + f2);
   }
   return tA * W;
+}
+
+// Element energy and internal nodal forces f (9, node-major) of the SVK law at current positions x.
+template <class T>
+T svk_force(const RestMetric<T>& m, const double x[3][3], double t, double c, double nu, T f[9]) {
+  return membrane_force(m, x, t, f, [&](double g11, double g12, double g22, T S[3], T& W) {
+    svk_stress(m, g11, g12, g22, c, nu, S, W);
+  });
 }
 
 // Exact element Hessian (9x9) of the SVK energy. `sreg` adds the geometric stiffness of an

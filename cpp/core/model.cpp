@@ -483,28 +483,23 @@ double Model::add_cables(const double* X, const Loads& L, Eigen::VectorXd& r, do
   return Pi;
 }
 
-Triplets Model::sens_cable_EA(const Eigen::VectorXd& x, const Loads& L) const {
+Triplets Model::sens_cable(const Eigen::VectorXd& x, const Loads& L, bool rest_length) const {
   Triplets t;
   t.reserve(size_t(nc_) * 6);
   double x0[3], x1[3], dEA[6], dl0[6];
   for (int c = 0; c < nc_; ++c) {
     cable_ends(c, x.data(), x0, x1);
     cable_sens(x0, x1, L.cable_EA[c], L.cable_rest_length[c], dEA, dl0);
-    for (int j = 0; j < 6; ++j) t.emplace_back(3 * cab_(c, j / 3) + j % 3, c, dEA[j]);
+    const double* d = rest_length ? dl0 : dEA;
+    for (int j = 0; j < 6; ++j) t.emplace_back(3 * cab_(c, j / 3) + j % 3, c, d[j]);
   }
   return t;
 }
 
+Triplets Model::sens_cable_EA(const Eigen::VectorXd& x, const Loads& L) const { return sens_cable(x, L, false); }
+
 Triplets Model::sens_cable_rest_length(const Eigen::VectorXd& x, const Loads& L) const {
-  Triplets t;
-  t.reserve(size_t(nc_) * 6);
-  double x0[3], x1[3], dEA[6], dl0[6];
-  for (int c = 0; c < nc_; ++c) {
-    cable_ends(c, x.data(), x0, x1);
-    cable_sens(x0, x1, L.cable_EA[c], L.cable_rest_length[c], dEA, dl0);
-    for (int j = 0; j < 6; ++j) t.emplace_back(3 * cab_(c, j / 3) + j % 3, c, dl0[j]);
-  }
-  return t;
+  return sens_cable(x, L, true);
 }
 
 Eigen::VectorXd Model::cable_forces(const Eigen::VectorXd& x, const Loads& L) const {

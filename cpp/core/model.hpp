@@ -105,6 +105,7 @@ class Model {
   Eigen::VectorXd adjoint(const Eigen::VectorXd& rhs);
 
  private:
+  Triplets sens_cable(const Eigen::VectorXd& x, const Loads& L, bool rest_length) const;  // d r / d(EA or l0)
   double element(int e, const double* X, const Loads& L, double lam, double rint[9], double rext[9],
                  Mat9* H, int* state = nullptr) const;
   void gather(int e, const double* X, double x[3][3]) const;

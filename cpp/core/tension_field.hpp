@@ -122,26 +122,10 @@ int relaxed_stress(const RestMetric<T>& m, U g11, U g12, U g22, double c, double
 template <class T>
 T relaxed_force(const RestMetric<T>& m, const double x[3][3], double t, double c, double nu, T f[9],
                 int* state = nullptr) {
-  double e1[3], e2[3];
-  for (int k = 0; k < 3; ++k) {
-    e1[k] = x[1][k] - x[0][k];
-    e2[k] = x[2][k] - x[0][k];
-  }
-  double g11 = e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2];
-  double g12 = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2];
-  double g22 = e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2];
-  T S[3], W;
-  int s = relaxed_stress(m, g11, g12, g22, c, nu, S, W);
-  if (state) *state = s;
-  T tA = t * m.A0;
-  for (int k = 0; k < 3; ++k) {
-    T f1 = tA * (S[0] * e1[k] + S[1] * e2[k]);
-    T f2 = tA * (S[1] * e1[k] + S[2] * e2[k]);
-    f[3 + k] = f1;
-    f[6 + k] = f2;
-    f[k] = -(f1 + f2);
-  }
-  return tA * W;
+  return membrane_force(m, x, t, f, [&](double g11, double g12, double g22, T S[3], T& W) {
+    int s = relaxed_stress(m, g11, g12, g22, c, nu, S, W);
+    if (state) *state = s;
+  });
 }
 
 // Exact element Hessian (9x9) of the relaxed energy (see the header comment; taut: svk_hessian,
