@@ -4,6 +4,7 @@ compas' default one), the files bundled in the package, and the wheel/CI configu
 import os
 import socket
 import sys
+import time
 
 import pytest
 from compas.datastructures import Mesh
@@ -56,8 +57,11 @@ def test_stock_proxy_starts_this_service(autoreload):
         assert proxy.ping() == "pong"
         process = proxy._process
     process.wait(timeout=30)  # the proxy stops the server it started (it does not wait for the exit)
+    deadline = time.monotonic() + 10.0  # nothing of it keeps the port: connections are refused
     with pytest.raises(OSError):
-        socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
+        while time.monotonic() < deadline:
+            socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
+            time.sleep(0.2)
 
 
 def test_stock_proxy_with_the_default_compas_service():
