@@ -13,7 +13,7 @@ from .continuation import exponents
 from .continuation import ladder
 from .stages import GroupStage
 
-__all__ = ["group_stage"]
+__all__ = ["group_stage", "needs_ladder"]
 
 
 def grouped_optimisation(problem, labels, g0, strain0, pressure0, offset0, *, free_rest, gkw, say):
@@ -51,6 +51,16 @@ def grouped_optimisation(problem, labels, g0, strain0, pressure0, offset0, *, fr
     return free if free is not None and free.max_deviation <= best.max_deviation else best
 
 
+def needs_ladder(direct, per_face):
+    """Whether the grouped stage climbs the ladder of exponents from P = 2 after the direct stage at P.
+
+    The direct stage starts from the per-face optimum, which the per-face ladder has already
+    carried to P; climbing again from P = 2 only pays when the direct stage found no equilibrium
+    or ended above the per-face optimum's max deviation (a grouped design that reaches the
+    per-face optimum is as good as the material grouping allows from that start)."""
+    return direct is None or not direct.max_deviation <= per_face.max_deviation
+
+
 def group_stage(mstage, k, settings, say):
     """Group the per-face optimum of ``mstage`` into ``k`` materials and re-optimise.
 
@@ -60,7 +70,9 @@ def group_stage(mstage, k, settings, say):
     lowers the max deviation); the better of the two is kept. When two groups end on the same
     thickness (within 0.01 t0; ``split_collapsed``) they are merged, the most heterogeneous other
     group is split in two (:func:`compas_pneuform.materialise.split_collapsed`) and the grouped
-    stage repeated at P; the new assignment is kept only if its objective is lower.
+    stage repeated at P; the new assignment is kept only if its objective is lower. The ladder
+    runs only when the direct stage failed or ended above the per-face optimum's max deviation
+    (:func:`needs_ladder`).
     """
     t0 = time.perf_counter()
     problem, opt = mstage.problem, mstage.result
@@ -91,7 +103,7 @@ def group_stage(mstage, k, settings, say):
         if len(steps) == 1:
             raise
         grp, norms = None, []
-    if len(steps) > 1:  # the ladder from P = 2 as well: the better of the two by max deviation
+    if len(steps) > 1 and needs_ladder(grp, opt):  # the ladder from P = 2 as well: the better of the two
         try:
             climbed, kept = ladder(steps, grouped, None, say, name + " ladder")
         except PneuformError:
