@@ -61,9 +61,10 @@ def _add_common(parser, output_help):
 
 def _finish(name, stage, args):
     report = write_stage(stage, args.output, args.report)
-    shown = ("converged", "iterations", "max_deviation", "max_deviation_ratio", "residual", "time_s")
+    shown = ("converged", "met", "iterations", "max_deviation", "max_deviation_ratio", "residual", "time_s", "units")
     summary = {k: report[k] for k in shown if k in report}
     print("pneuform {}: {}".format(name, json.dumps(summary)))
+    _print_warnings(name, report)
     if not report["converged"]:
         print("pneuform {}: warning: did not converge (see the report)".format(name), file=sys.stderr)
         return 3 if args.strict else 0
@@ -101,18 +102,24 @@ def _run(parser):
     parser.add_argument("-o", "--output", required=True, help="output folder (report.json, meshes, .vtu, PNGs)")
     parser.add_argument("--method", choices=("adjoint", "ga"), help="materialisation optimiser (default: scene setting or adjoint)")
     parser.add_argument("--progress", action="store_true", help="show progress")
-    parser.add_argument("--strict", action="store_true", help="exit with status 3 if a stage did not converge")
+    parser.add_argument("--strict", action="store_true",
+                        help="exit with status 3 if a stage did not converge or the grouped result missed the target")
 
     def handler(args):
         scene = Scene.from_json(args.scene)
         report = run_pipeline(scene, args.output, progress=args.progress, method=args.method)
-        summary = {name: {k: report[name][k] for k in ("converged", "max_deviation", "max_deviation_ratio") if k in report[name]}
-                   for name in ("fit", "materialise", "grouped")}
+        summary = {name: {k: report[name][k] for k in ("converged", "met", "max_deviation", "max_deviation_ratio")
+                          if k in report[name]} for name in ("fit", "materialise", "grouped")}
+        summary["units"] = report.get("units")
         print("pneuform run: {}".format(json.dumps(summary)))
+        _print_warnings("run", report)
+        failed = False
         if not report["converged"]:
             print("pneuform run: warning: a stage did not converge (see report.json)", file=sys.stderr)
-            return 3 if args.strict else 0
-        return 0
+            failed = True
+        if not report.get("met", True):
+            failed = True
+        return 3 if (failed and args.strict) else 0
 
     return handler
 
@@ -179,6 +186,12 @@ def _demo(parser):
         return 0
 
     return handler
+
+
+def _print_warnings(name, report):
+    """The report's own warnings (e.g. a target that looks drawn in another unit) on stderr."""
+    for warning in report.get("warnings", []) or []:
+        print("pneuform {}: warning: {}".format(name, warning), file=sys.stderr)
 
 
 def _check_outputs(args, scene):

@@ -14,8 +14,14 @@ A scene file is plain JSON (the keys are a contract; see README "Scenes")::
       "thickness": null,                        # per-face membrane thickness (m), membrane face order
       "materials": 3,
       "settings": {"fit": {}, "simulate": {}},
-      "cables": []                              # simulate: [{"vertices": [keys], "EA": N, "rest_length": m}]
+      "cables": [],                             # simulate: [{"vertices": [keys], "EA": N, "rest_length": m}]
+      "units": "m"                              # "m" (default) | "cm" | "mm": units of the mesh coordinates
     }
+
+``units`` names the length unit of the coordinates of ``target`` and ``membrane`` and of a cable's
+``rest_length`` only; every other number of a scene stays SI (thickness m, pressure Pa, E Pa,
+density kg/m^3, loads N). The numerics run in metres; see :mod:`compas_pneuform.workflow.units`
+for what the results give back in the scene's units.
 
 Only the effects listed are simulated; an unknown effect type is an error.
 """
@@ -32,7 +38,7 @@ from .cables_scene import parse_cables
 from .constants import GRAVITY
 from .errors import SceneError
 
-__all__ = ["Scene", "GRAVITY", "EFFECT_FIELDS"]
+__all__ = ["Scene", "GRAVITY", "EFFECT_FIELDS", "UNITS"]
 
 #: Known effect types and their (required) fields: Pa; m and kg/m^3; kg/m^3; {vertex key: [fx, fy, fz]} N.
 EFFECT_FIELDS = {
@@ -45,7 +51,11 @@ EFFECT_FIELDS = {
 #: Largest magnitude accepted for any scene number (SI units); larger values overflow the numerics.
 MAX_MAGNITUDE = 1e12
 
-KEYS = ("target", "supports", "effects", "material", "membrane", "thickness", "materials", "settings", "name", "cables")
+KEYS = ("target", "supports", "effects", "material", "membrane", "thickness", "materials", "settings", "name", "cables",
+        "units")
+
+#: Length units a scene may name (key ``units``) and their size in metres.
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 
 class Scene(Data):
@@ -73,6 +83,9 @@ class Scene(Data):
     cables : list of dict, optional
         Tension-only cables on the membrane for simulate: ``{"vertices": [keys], "EA": N,
         "rest_length": m or [m per segment]}``; see :mod:`compas_pneuform.cables_scene`.
+    units : {"m", "cm", "mm"}, optional
+        Length unit of the mesh coordinates (and cable rest lengths); None (not given) means
+        metres. Everything else is SI.
 
     Examples
     --------
@@ -85,7 +98,7 @@ class Scene(Data):
     """
 
     def __init__(self, target=None, supports="mesh", effects=None, material=None, membrane=None,
-                 thickness=None, materials=3, settings=None, name=None, cables=None):
+                 thickness=None, materials=3, settings=None, name=None, cables=None, units=None):
         super().__init__(name=name)
         # meshes pass through io so that they are checked and cleaned like files are
         self.target = io.mesh_from_data(target, source="target") if isinstance(target, Mesh) else target
@@ -104,6 +117,7 @@ class Scene(Data):
         self.sources = []  # files read to make this scene (never overwritten by the writers)
         parse_cables(cables)  # SceneError naming the cable and field
         self.cables = [dict(c) for c in cables] if cables else []
+        self.units = units
         self.validate()
 
     # -- COMPAS data protocol ------------------------------------------------
@@ -120,6 +134,7 @@ class Scene(Data):
             "materials": self.materials,
             "settings": self.settings,
             "cables": self.cables,
+            "units": self.units,
         }
 
     @classmethod
@@ -217,10 +232,24 @@ class Scene(Data):
                 _check_number(t, "thickness[{}]".format(i), positive=True)
             if self.membrane is not None and len(self.thickness) != self.membrane.number_of_faces():
                 raise SceneError("thickness: {} values for {} membrane faces".format(len(self.thickness), self.membrane.number_of_faces()))
+        if self.units is not None and self.units not in UNITS:
+            raise SceneError("units: expected one of {}, got {!r}".format(", ".join('"{}"'.format(u) for u in UNITS), self.units))
         if isinstance(self.materials, bool) or not isinstance(self.materials, int) or self.materials < 1:
             raise SceneError("materials: expected a positive integer, got {!r}".format(self.materials))
         if not isinstance(self.settings, dict) or not all(isinstance(v, dict) for v in self.settings.values()):
             raise SceneError('settings: expected {"fit": {...}, "simulate": {...}}')
+
+    # -- units -------------------------------------------------------------------
+
+    @property
+    def unit(self):
+        """The scene's length unit ("m" when the scene names none)."""
+        return self.units or "m"
+
+    @property
+    def length_scale(self):
+        """Metres per length unit of the scene (1.0, 0.01 or 0.001)."""
+        return UNITS[self.unit]
 
     # -- effects -----------------------------------------------------------------
 

@@ -38,6 +38,7 @@ from .stages import FitStage
 from .stages import MaterialiseStage
 from .stages import PipelineResult
 from .stages import SimulateStage
+from .units import units_warning
 
 __all__ = ["STAGES", "as_scene", "fit_stage", "simulate_stage", "materialise_stage", "run_pipeline", "Reporter"]
 
@@ -112,6 +113,8 @@ def fit_stage(scene, *, progress=False):
     if target is None:
         raise SceneError("target: the scene has no target")
     keys, vertices, edges, faces = mesh_arrays(target)
+    warning = units_warning(scene, vertices)
+    vertices = vertices * scene.length_scale  # the numerics run in metres
     index = {key: i for i, key in enumerate(keys)}
     supports = [index[k] for k in scene.fixed_keys(target)]
     loose = sorted(set(range(len(keys))) - {i for face in faces for i in face})  # on no loaded face
@@ -130,7 +133,7 @@ def fit_stage(scene, *, progress=False):
                                 **loads, **options)
     return FitStage(scene=scene, keys=keys, vertices=vertices, edges=edges, faces=faces, fixed=fixed,
                     supports=supports, result=result, span=s, deviation_tol=deviation_tol, loads=loads,
-                    time_s=time.perf_counter() - start)
+                    time_s=time.perf_counter() - start, warnings=[warning] if warning else [])
 
 
 def simulate_stage(scene):
@@ -145,6 +148,8 @@ def simulate_stage(scene):
         if field not in material:
             raise SceneError("material.{}: needed to simulate the membrane".format(field))
     keys, vertices, _, faces = mesh_arrays(membrane)
+    scale = scene.length_scale
+    vertices = vertices * scale  # the numerics run in metres
     index = {key: i for i, key in enumerate(keys)}
     fixed = np.array(sorted(index[k] for k in scene.fixed_keys(membrane)), dtype=int)
     tri = triangulate(vertices, faces, scheme="shorter diagonal")
@@ -157,9 +162,10 @@ def simulate_stage(scene):
         raise SceneError("thickness: give per-face \"thickness\" or material.thickness (m)")
     # supports of a rest membrane written by the pipeline are held at their "anchor" (m), others where they are
     anchors = [membrane.vertex_attribute(keys[i], "anchor") for i in fixed]
-    fixed_positions = np.array([a if a is not None else vertices[i] for a, i in zip(anchors, fixed)], dtype=float)
+    fixed_positions = np.array([np.asarray(a, dtype=float) * scale if a is not None else vertices[i]
+                                for a, i in zip(anchors, fixed)], dtype=float)
     settings = SimulateSettings.from_scene(scene)
-    cables = scene_cables(scene.cables, index, vertices)  # tension-only cables on the rest membrane, or None
+    cables = scene_cables(cables_in_metres(scene), index, vertices)  # tension-only cables on the rest membrane, or None
     load, point_loads = scene.area_load, scene.point_loads(membrane)
     if load and membrane.attributes.get("concrete") == "dead" and membrane.attributes.get("area_load"):
         # a rest membrane written by the pipeline carries its concrete as a fixed mass per vertex (dead
@@ -188,6 +194,22 @@ def simulate_stage(scene):
     return SimulateStage(scene=scene, keys=keys, vertices=vertices, faces=faces, fixed=fixed, triangles=triangles,
                          owner=owner, thickness=face_thickness, material={"E": float(material["E"]), "nu": float(material["nu"])},
                          result=result, cables=cables, time_s=time.perf_counter() - start)
+
+
+def cables_in_metres(scene):
+    """The scene's cables with their rest lengths in metres."""
+    if scene.length_scale == 1.0:
+        return scene.cables
+    out = []
+    for cable in scene.cables:
+        cable = dict(cable)
+        rest = cable.get("rest_length")
+        if isinstance(rest, (int, float)) and not isinstance(rest, bool):
+            cable["rest_length"] = float(rest) * scene.length_scale
+        elif isinstance(rest, (list, tuple)):
+            cable["rest_length"] = [float(r) * scene.length_scale for r in rest]
+        out.append(cable)
+    return out
 
 
 def material(scene):

@@ -92,15 +92,18 @@ def pipeline_meshes(result):
     """The meshes of a pipeline result by file stem: ``fit``, ``materialise_rest``,
     ``materialise_inflated``, ``grouped_rest``, ``grouped_inflated``."""
     problem, keys = result.problem, result.fit.keys
-    meshes = {"fit": result.fit.mesh}
+    meshes = {"fit": fit_mesh(result.fit)}  # in metres, as the others
     for tag, res in (("materialise", result.materialise.result), ("grouped", result.grouped.result)):
         meshes[tag + "_rest"] = membrane_mesh(problem, res.rest_vertices, res, keys)
         meshes[tag + "_inflated"] = membrane_mesh(problem, res.vertices, res, keys, deviation=problem.distance_all(res.vertices))
     return meshes
 
 
-def write_vtu(path, problem, res, deviation_all):
-    """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point."""
+def write_vtu(path, problem, res, deviation_all, scale=1.0):
+    """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point.
+
+    Points, deviation and displacement in units of ``scale`` metres (the scene's unit); thickness_m in m.
+    """
     tri = problem.tri
     cell_data = {
         "thickness": [res.relative_thickness[tri.face]],
@@ -109,8 +112,9 @@ def write_vtu(path, problem, res, deviation_all):
     }
     if res.labels is not None:
         cell_data["group"] = [res.labels[tri.face].astype(np.int64)]
-    m = meshio.Mesh(res.vertices, [("triangle", tri.triangles.astype(np.int64))],
-                    point_data={"deviation": deviation_all, "displacement": res.vertices - res.rest_vertices},
+    m = meshio.Mesh(np.asarray(res.vertices) / scale, [("triangle", tri.triangles.astype(np.int64))],
+                    point_data={"deviation": np.asarray(deviation_all) / scale,
+                                "displacement": (np.asarray(res.vertices) - res.rest_vertices) / scale},
                     cell_data=cell_data)
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
@@ -154,7 +158,8 @@ def write_pipeline(result, outdir):
         io.write_json_atomic(mesh, path(stem + ".json"), inputs=inputs)
         files[stem] = stem + ".json"
     grp = result.grouped.result
-    write_vtu(path("grouped.vtu"), result.problem, grp, result.problem.distance_all(grp.vertices))
+    write_vtu(path("grouped.vtu"), result.problem, grp, result.problem.distance_all(grp.vertices),
+              scale=result.scene.length_scale)
     files["vtu"] = "grouped.vtu"
     io.write_json_atomic(result.cables.to_data(result.fit.keys), path("cables.json"), inputs=inputs)
     files["cables"] = "cables.json"

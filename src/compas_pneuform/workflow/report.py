@@ -1,4 +1,9 @@
-"""Reports of the stages: plain JSON (SI units: m, N, Pa; ratios relative to the span).
+"""Reports of the stages: plain JSON (SI units: m, N, Pa; ratios relative to the span; the lengths
+go into the scene's ``units`` in :mod:`~compas_pneuform.workflow.units`, which adds ``"units"``).
+
+Every stage says ``converged`` (its solver met its tolerance), ``met`` (its max deviation is within
+``settings.materialise.target_ratio`` of the span, default 0.005) and, in ``message``, why it
+stopped in words (e.g. ``"not converged: iteration limit (100)"``).
 
 Every deviation is the distance to the target surface of
 :class:`~compas_pneuform.discrete.surface.TargetSurface` (``"surface"`` names its triangulation).
@@ -8,6 +13,8 @@ import numpy as np
 
 from ..discrete.arrays import SPAN_DEFINITION
 from ..discrete.triangulation import SCHEME
+from .settings import FitSettings
+from .settings import MaterialiseSettings
 
 __all__ = ["fit_report", "simulate_report", "pipeline_report"]
 
@@ -17,6 +24,48 @@ SURFACE = "target, {} triangulation".format(SCHEME)
 
 def ratio(value, span):
     return value / span if (span > 0 and value is not None) else None
+
+
+def target_ratio(scene):
+    """``settings.materialise.target_ratio`` of a scene (fraction of the span a result must meet)."""
+    return float(scene.settings_for("materialise").get("target_ratio", MaterialiseSettings.target_ratio))
+
+
+def met(value, span, target):
+    """A stage met the target: its max deviation is within ``target`` x span (None without a deviation)."""
+    r = ratio(value, span)
+    return None if r is None else bool(r <= target)
+
+
+#: Optimiser messages of a stop at an iteration limit (scipy's L-BFGS-B and differential evolution).
+LIMIT_MESSAGES = ("ITERATIONS REACHED LIMIT", "F,G EVALUATIONS EXCEEDS LIMIT", "MAXIMUM NUMBER OF ITERATIONS")
+
+
+def stage_message(converged, message, iterations):
+    """A stage's message in its own words: the optimiser's message when converged, else
+    ``"not converged: iteration limit (N)"`` (N iterations made), ``"not converged: line search
+    failed"`` (L-BFGS-B ABNORMAL_TERMINATION_IN_LNSRCH) or ``"not converged: <optimiser's message>"``."""
+    message = str(message)
+    if converged:
+        return message
+    upper = message.upper()
+    if any(m in upper for m in LIMIT_MESSAGES):
+        return "not converged: iteration limit ({})".format(int(iterations))
+    if "ABNORMAL" in upper:
+        return "not converged: line search failed (no descent along the search direction)"
+    return "not converged: " + message
+
+
+def fit_message(stage):
+    """The fit's stopping reason in words."""
+    result = stage.result
+    if result.converged:
+        return "converged: {}".format(result.criterion)
+    if not result.stationary and int(result.iterations) >= int(FitSettings.from_scene(stage.scene).maxiter):
+        return "not converged: iteration limit ({})".format(int(result.iterations))
+    if not result.stationary:
+        return "not converged: stopped before the objective was stationary"
+    return "not converged: the fitted force densities fail their equilibrium check"
 
 
 def fit_warnings(result):
@@ -49,10 +98,14 @@ def fit_report(stage):
     q, forces = stage.forcedensities, stage.forces
     cert = result.certificate
     check = cert.equilibrium
+    target = target_ratio(stage.scene)
     return {
         "converged": bool(result.converged),
+        "met": met(max_dev, s, target),
+        "target_ratio": target,
+        "message": fit_message(stage),
         "fit_converged": bool(result.stationary),
-        "warnings": fit_warnings(result),
+        "warnings": list(getattr(stage, "warnings", [])) + fit_warnings(result),
         "iterations": int(result.iterations),
         "outer_iterations": int(result.outer_iterations),
         "stationarity": float(result.stationarity),
@@ -120,10 +173,13 @@ def simulate_report(stage):
     return report
 
 
-def fem_section(res, span):
-    """The common section of a materialisation stage (``materialise``, ``grouped``)."""
+def fem_section(res, span, target):
+    """The common section of a materialisation stage (``materialise``, ``grouped``); ``target`` the
+    target ratio of ``met``."""
     return {
         "converged": bool(res.converged),
+        "met": met(res.max_deviation, span, target),
+        "target_ratio": target,
         "max_deviation": res.max_deviation,
         "mean_deviation": float(np.mean(res.deviation)),
         "span": span,
@@ -139,7 +195,8 @@ def fem_section(res, span):
         "method": res.method,
         "rest": "free" if res.rest_offset is not None else "scaled",
         "rest_offset_max": float(np.linalg.norm(res.rest_offset, axis=1).max()) if res.rest_offset is not None else 0.0,
-        "message": res.message,
+        "message": stage_message(res.converged, res.message, res.iterations),
+        "optimiser_message": str(res.message),
         "time_s": res.time_s,
     }
 
@@ -150,7 +207,8 @@ def pipeline_report(result, files=None):
     m, g = result.materialise, result.grouped
     init, opt, grp, sq = m.init, m.result, g.result, m.sum_of_squares
     k = len(grp.group_thickness)
-    grouped = fem_section(grp, span)
+    target = float(result.settings.target_ratio)
+    grouped = fem_section(grp, span, target)
     grouped.update({
         "materials": int(k),
         "group_thickness": [float(x) for x in grp.group_thickness],
@@ -162,7 +220,7 @@ def pipeline_report(result, files=None):
         "time_s": g.time_s,
         "norm_stages": g.norms,
     })
-    materialise = fem_section(opt, span)
+    materialise = fem_section(opt, span, target)
     materialise.update({"time_s": m.time_s, "norm_stages": m.norms,
                         "sum_of_squares": {"max_deviation": sq.max_deviation, "max_deviation_ratio": ratio(sq.max_deviation, span),
                                            "iterations": sq.iterations, "converged": bool(sq.converged),
@@ -171,10 +229,11 @@ def pipeline_report(result, files=None):
     initial = {"r": init.r, "strain": init.strain, "pressure": pressure,
                "thickness_min": float(init.relative_thickness.min()),
                "thickness_max": float(init.relative_thickness.max()),
-               "max_deviation": m.initial_deviation, "max_deviation_ratio": ratio(m.initial_deviation, span)}
+               "max_deviation": m.initial_deviation, "max_deviation_ratio": ratio(m.initial_deviation, span),
+               "met": met(m.initial_deviation, span, target), "target_ratio": target}
     cables = result.cables
     report = {
-        "fit": result.fit.to_report(),
+        "fit": fit_report(result.fit),  # in metres here: the whole report goes into the scene's units at once
         "initial": initial,
         "materialise": materialise,
         "grouped": grouped,
@@ -188,6 +247,11 @@ def pipeline_report(result, files=None):
         "surface": SURFACE,
         "time_s": result.time_s,
         "converged": result.converged,
+        "met": bool(grouped["met"]),
+        "target_ratio": target,
+        "warnings": list(result.fit.warnings) + ([] if grouped["met"] else [
+            "the grouped membrane misses the target: max deviation {:.3%} of the span > target_ratio {:.3%}".format(
+                grouped["max_deviation_ratio"], target)]),
     }
     if files is not None:
         report["files"] = dict(files)

@@ -106,7 +106,8 @@ class MaterialiseSettings(Settings):
 
     ``bounds`` relative thickness; ``pressure_bounds`` relative to the scene's pressure;
     ``strain_bounds`` of c = 1/r - 1; ``deviation_tol`` a fraction of the span; ``rest_bound`` a
-    multiple of (initial strain x mean edge length); ``cable_EA`` N.
+    multiple of (initial strain x mean edge length); ``cable_EA`` N; ``target_ratio`` the fraction
+    of the span within which a stage's max deviation ``met`` the target (reports' ``met``).
     """
 
     section = "materialise"
@@ -132,8 +133,12 @@ class MaterialiseSettings(Settings):
     cable_EA: float = 1.0e6
     tol: float = 1e-9
     deviation_tol: float = 2e-4
+    target_ratio: float = 0.005
 
     def validate(self):
+        if not self.target_ratio > 0:
+            raise SceneError("settings.materialise.target_ratio: expected a fraction of the span > 0, got {}".format(
+                self.target_ratio))
         lo, hi = self.bounds
         if not 0 < lo < hi:
             raise SceneError("settings.materialise.bounds: expected 0 < lower < upper, got {}".format(self.bounds))

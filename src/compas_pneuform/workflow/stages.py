@@ -6,13 +6,15 @@ JSON report (:mod:`~compas_pneuform.workflow.report`) and ``meshes()`` its COMPA
 :class:`FitStage` or :class:`SimulateStage` unpacks as ``(mesh, report)``.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from . import export
 from . import report
+from .units import mesh_in_units
+from .units import report_in_units
 
 __all__ = ["FitStage", "SimulateStage", "MaterialiseStage", "GroupStage", "PipelineResult"]
 
@@ -24,7 +26,9 @@ class FitStage:
     ``keys`` vertex keys of the target (row order of the arrays), ``vertices`` (n, 3) m the target,
     ``edges`` (m, 2), ``faces``, ``fixed`` indices of the held vertices, ``supports`` the scene's
     supports among them, ``result`` the :class:`~compas_pneuform.fit.FitResult`, ``span`` m,
-    ``deviation_tol`` m, ``loads`` (pressure Pa, area_load N/m^2, point_loads N), ``time_s``.
+    ``deviation_tol`` m, ``loads`` (pressure Pa, area_load N/m^2, point_loads N), ``time_s``,
+    ``warnings`` (of the scene, e.g. its units). Arrays are in metres; the report and the mesh in
+    the scene's units (:mod:`~compas_pneuform.workflow.units`).
     """
 
     scene: Any
@@ -39,6 +43,7 @@ class FitStage:
     deviation_tol: float
     loads: dict
     time_s: float
+    warnings: list = field(default_factory=list)
 
     @property
     def forces(self):
@@ -62,10 +67,10 @@ class FitStage:
 
     @property
     def mesh(self):
-        return export.fit_mesh(self)
+        return mesh_in_units(export.fit_mesh(self), self.scene)
 
     def to_report(self):
-        return report.fit_report(self)
+        return report_in_units(report.fit_report(self), self.scene)
 
     def meshes(self):
         return {"fit": self.mesh}
@@ -99,10 +104,10 @@ class SimulateStage:
 
     @property
     def mesh(self):
-        return export.simulate_mesh(self)
+        return mesh_in_units(export.simulate_mesh(self), self.scene)
 
     def to_report(self):
-        return report.simulate_report(self)
+        return report_in_units(report.simulate_report(self), self.scene)
 
     def meshes(self):
         return {"simulate": self.mesh}
@@ -179,7 +184,7 @@ class PipelineResult:
         return bool(self.fit.result.converged and self.materialise.result.converged and self.grouped.result.converged)
 
     def to_report(self, files=None):
-        return report.pipeline_report(self, files)
+        return report_in_units(report.pipeline_report(self, files), self.scene)
 
     def meshes(self):
-        return export.pipeline_meshes(self)
+        return {stem: mesh_in_units(mesh, self.scene) for stem, mesh in export.pipeline_meshes(self).items()}
