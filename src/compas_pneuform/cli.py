@@ -134,6 +134,9 @@ def _study(parser):
     parser.add_argument("--levels", type=int, nargs="+", help="subdivision levels of the resolution sweep (default 1 2)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="baseline setting, e.g. fit_maxiter=20 (repeatable; see compas_pneuform.study.BASELINE)")
+    parser.add_argument("--run-timeout", type=float, metavar="SECONDS",
+                        help="stop a run after this many seconds, recorded as failed (default: 10 x the baseline's "
+                             "time, at least 60 s; local pool only)")
 
     def handler(args):
         return study.main(args)

@@ -11,6 +11,7 @@ __all__ = [
     "SceneError",
     "NoEquilibriumError",
     "ConvergenceError",
+    "SingularSystemError",
 ]
 
 
@@ -53,3 +54,20 @@ class ConvergenceError(PneuformError):
         super().__init__(message)
         self.iterations = iterations
         self.residual = residual
+
+
+class SingularSystemError(ConvergenceError):
+    """A linear system of a solver is singular (or too ill-conditioned to factor) at its state.
+
+    The message names where (the vertices that carry the singular mode) and why (e.g. a vertex
+    whose edges carry no force, a free edge that can move without changing the equilibrium).
+
+    Attributes
+    ----------
+    vertices : list of int
+        Indices (or keys, once a stage has translated them) of the vertices of the singular mode.
+    """
+
+    def __init__(self, message, vertices=(), iterations=None, residual=None):
+        super().__init__(message, iterations=iterations, residual=residual)
+        self.vertices = list(vertices)

@@ -43,6 +43,8 @@ scene's ``materials`` (default 3).
 from .workflow.compute import STAGES
 from .workflow.compute import as_scene
 from .workflow.compute import run_pipeline
+from .workflow.deadends import StageFailure
+from .workflow.export import write_failure
 from .workflow.export import write_pipeline
 from .workflow.settings import MaterialiseSettings
 
@@ -80,6 +82,13 @@ def run(scene, outdir=None, *, progress=False, method=None, on_stage=None):
         share of stages already finished; ``export`` writes the files, if ``outdir`` is given), then
         ``on_stage("done", 1.0)``.
 
+    Raises
+    ------
+    :class:`~compas_pneuform.workflow.deadends.StageFailure`
+        A stage failed (e.g. the initial membrane has no equilibrium and no repaired start has one):
+        its message names the stage, where and why; with ``outdir`` the fit and a ``report.json``
+        with ``failed`` (``stage``, ``error``, ``vertices``) are written first.
+
     Returns
     -------
     dict or :class:`~compas_pneuform.workflow.stages.PipelineResult`
@@ -92,8 +101,15 @@ def run(scene, outdir=None, *, progress=False, method=None, on_stage=None):
         ``material``, ``files`` and ``time_s``. Without ``outdir``: the typed result (its
         ``to_report()`` is that report without ``files``).
     """
-    result = run_pipeline(as_scene(scene), settings=None if method is None else {"method": method}, progress=progress,
-                          on_stage=on_stage)
+    try:
+        result = run_pipeline(as_scene(scene), settings=None if method is None else {"method": method},
+                              progress=progress, on_stage=on_stage)
+    except StageFailure as e:  # no dead end: what there is (the fit, a report naming the failed stage) is written
+        if outdir is not None:
+            write_failure(e, outdir)
+            raise StageFailure("{} (the fit and report.json with the failed stage are in {})".format(
+                " ".join(str(e).split()), outdir), e.stage, e.partial, e.vertices) from None
+        raise
     if on_stage is not None:
         on_stage("export", STAGES.index("export") / len(STAGES))
     if outdir is not None:

@@ -193,15 +193,20 @@ def plot_study(rows, path, *, title="Study", column="max_deviation", inputs=(), 
     -------
     dict
         ``{sweep: [(run, time_s, deviation), ...]}``: the points drawn as markers in each panel
-        (the figure's own artist data).
+        (the figure's own artist data); a failed run (``error`` filled) has deviation None and is
+        drawn as a red cross at the top of its panel, at the time it took to fail.
     """
     known = known or {}
     sweeps = [s for s in known if any(r["sweep"] == s for r in rows)]
     sweeps += sorted({r["sweep"] for r in rows} - set(sweeps) - {"baseline"})
     if not sweeps:
         sweeps = ["baseline"]
-    times = [r["total_time_s"] for r in rows]
-    devs = [100.0 * r[column] for r in rows]
+    failed = [bool(r.get("error")) for r in rows]
+    times = [float(r.get("total_time_s") or 0.0) if np.isfinite(float(r.get("total_time_s") or 0.0)) else 0.0
+             for r in rows]
+    devs = [float("nan") if bad or r.get(column) is None else 100.0 * r[column] for bad, r in zip(failed, rows)]
+    finite = [d for d in devs if np.isfinite(d) and d > 0]
+    ceiling = 2.0 * max(finite) if finite else 1.0  # failed runs are drawn at this height, as red crosses
     front = pareto_front(times, devs)
     n = len(sweeps)
     ncols = min(n, 3)
@@ -220,6 +225,13 @@ def plot_study(rows, path, *, title="Study", column="max_deviation", inputs=(), 
         setting = known.get(sweep, ("level",))[0]
         markers = []
         for i in idx:
+            if failed[i]:  # a failed run: a red cross at the top, at the time it took to fail
+                (line,) = ax.plot([times[i]], [ceiling], "X", ms=9, color="C3", mec="k", zorder=4,
+                                  gid="run{}-failed".format(rows[i]["run"]))
+                markers.append(line)
+                ax.annotate("{} failed".format(_label(rows[i], setting)), (times[i], ceiling), textcoords="offset points",
+                            xytext=(5, -10), fontsize=7, color="C3")
+                continue
             on_front = i in front
             (line,) = ax.plot([times[i]], [devs[i]], "o" if rows[i]["sweep"] != "baseline" else "s", ms=7,
                               mfc="C3" if on_front else "C0", mec="k", zorder=3, gid="run{}".format(rows[i]["run"]))
@@ -229,11 +241,11 @@ def plot_study(rows, path, *, title="Study", column="max_deviation", inputs=(), 
         if sweep == "resolution":  # the discretisation error of the same runs, by level
             for col, style, label in (("surface_error", "x--C2", "surface error of the membrane"),
                                       ("fit_max_deviation", "+:C1", "max deviation of the fit")):
-                ref = sorted((rows[i]["level"], times[i], 100.0 * rows[i][col]) for i in idx)
+                ref = sorted((rows[i]["level"], times[i], 100.0 * rows[i][col]) for i in idx if not failed[i])
                 ax.plot([r[1] for r in ref], [r[2] for r in ref], style, zorder=2, label=label)
             ax.legend(fontsize=7, loc="best")
-        plotted[sweep] = [(int(rows[i]["run"]), float(m.get_xdata()[0]), float(m.get_ydata()[0]) / 100.0)
-                          for i, m in zip(idx, markers)]
+        plotted[sweep] = [(int(rows[i]["run"]), float(m.get_xdata()[0]),
+                           None if failed[i] else float(m.get_ydata()[0]) / 100.0) for i, m in zip(idx, markers)]
         ax.set_title("{} ({})".format(sweep, setting), fontsize=9)
         ax.set_xlabel("total time (s)")
         ax.set_yscale("log")
@@ -241,7 +253,8 @@ def plot_study(rows, path, *, title="Study", column="max_deviation", inputs=(), 
     for row in grid:
         row[0].set_ylabel("max deviation (% of span)")
     axes[0][0].legend(fontsize=7, loc="best")
-    fig.suptitle("{}: square = baseline, red = on the Pareto front".format(title), fontsize=10)
+    fig.suptitle("{}: square = baseline, red = on the Pareto front{}".format(
+        title, ", red cross = failed run ({} of {})".format(sum(failed), len(rows)) if any(failed) else ""), fontsize=10)
     fig.tight_layout()
     buf = _io.BytesIO()
     fig.savefig(buf, format="png")

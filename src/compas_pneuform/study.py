@@ -37,9 +37,8 @@ Subdivision keeps the supports: original vertices keep their flags; a new vertex
 import csv
 import inspect
 import json
-import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import sys
 from dataclasses import dataclass
 
 import compas
@@ -53,6 +52,8 @@ from .errors import InputError
 from .fit import fit_forcedensities
 from .plotting import plot_study
 from .scene import Scene
+from .study_pool import error_line
+from .study_pool import run_local
 from .workflow.compute import as_scene
 from .workflow.compute import run_pipeline
 
@@ -76,13 +77,14 @@ BASELINE = {"level": 0, "tol": 1e-9, "fit_method": None, "materialise_method": "
 #: Iteration limits of ``--quick`` (and a single subdivision level).
 QUICK = {"fit_maxiter": 30, "materialise_maxiter": 20, "grouped_maxiter": 10, "ga_generations": 2, "ga_popsize": 4}
 
-#: The CSV columns: settings, then times (s), then deviations (relative to the span unless "_m").
+#: The CSV columns: settings, then times (s), then deviations (relative to the span unless "_m"), then
+#: ``error``: empty for a run that finished, else why it failed (one line: its error, or the time limit).
 COLUMNS = ["run", "sweep", "level", "tol", "fit_method", "materialise_method", "materials", "fit_maxiter",
            "materialise_maxiter", "grouped_maxiter", "ga_generations", "ga_popsize", "vertices", "faces",
            "fit_time_s", "materialise_time_s", "group_time_s", "total_time_s",
            "fit_max_deviation", "fit_mean_deviation", "materialise_max_deviation", "materialise_mean_deviation",
            "max_deviation", "mean_deviation", "surface_error", "max_deviation_m", "span_m",
-           "fit_converged", "materialise_converged", "grouped_converged"]
+           "fit_converged", "materialise_converged", "grouped_converged", "error"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -180,6 +182,7 @@ def run_one(task):
     sphere = (task.get("reference") or {}).get("sphere")
     scene0 = Scene.from_dict(json.loads(task["scene"]))
     ref = _Reference(scene0, sphere)
+    unit = scene0.length_scale  # the reference is in the scene's units, the pipeline's arrays in metres
     mesh, supports = subdivide(scene0.target, scene0.supports, task["level"], sphere)
     k = int(task["materials"] or scene0.materials)
     tol = float(task["tol"])
@@ -188,7 +191,7 @@ def run_one(task):
     settings["fit"] = dict(settings.get("fit", {}), method=task["fit_method"], tol=tol, maxiter=int(task["fit_maxiter"]))
     settings["fit"].setdefault("deviation_tol", 0.0)
     scene = Scene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material, materials=k,
-                  settings=settings)
+                  settings=settings, units=scene0.units)
     ga = task["materialise_method"] == "ga"
     res = run_pipeline(scene, settings={
         "method": task["materialise_method"], "tol": tol, "popsize": int(task["ga_popsize"]),
@@ -205,13 +208,13 @@ def run_one(task):
                 "fit_time_s": times["fit"], "materialise_time_s": times["materialise"], "group_time_s": times["group"],
                 "total_time_s": sum(times.values())})
     for name, X in (("fit", Xfit), ("materialise", opt.vertices[: len(keys)]), ("grouped", grp.vertices[: len(keys)])):
-        d = ref.distance(X[free])
+        d = ref.distance(X[free] / unit) * unit
         prefix = "" if name == "grouped" else name + "_"
         row[prefix + "max_deviation"] = float(d.max()) / span
         row[prefix + "mean_deviation"] = float(d.mean()) / span
         if name == "grouped":
             row["max_deviation_m"] = float(d.max())
-    row["surface_error"] = ref.surface_error(np.asarray(grp.vertices), problem.tri.triangles) / span
+    row["surface_error"] = ref.surface_error(np.asarray(grp.vertices) / unit, problem.tri.triangles) * unit / span
     row.update({"fit_converged": bool(fit_report["converged"]), "materialise_converged": bool(opt.converged),
                 "grouped_converged": bool(grp.converged)})
     return row
@@ -297,22 +300,36 @@ def _single_thread():
         os.environ.setdefault(var, "1")
 
 
-def run_study(tasks, *, scheduler=None, workers=None, progress=True, on_row=None):
+def failed_row(task, error, time_s):
+    """The row of a run that failed: its settings, ``error`` (one line) and ``total_time_s`` (s until it failed)."""
+    row = {c: task.get(c) for c in COLUMNS if c in task}
+    row.update({"total_time_s": float(time_s), "error": error})
+    return row
+
+
+def run_study(tasks, *, scheduler=None, workers=None, progress=True, on_row=None, timeout=None):
     """Run tasks in parallel: a local process pool, or a Dask cluster.
+
+    A run that fails (raises, crashes, or exceeds ``timeout``) is a row with its ``error`` filled
+    (:func:`failed_row`) as soon as it ends; the other runs go on.
 
     Parameters
     ----------
     tasks : list of dict
         From :func:`plan`.
     scheduler : str or ``distributed.Client`` or ``distributed.LocalCluster``, optional
-        A Dask scheduler address (``tcp://host:8786``), client or cluster; default a local
-        ``ProcessPoolExecutor`` (spawned processes).
+        A Dask scheduler address (``tcp://host:8786``), client or cluster; default a local pool of
+        spawned processes (:func:`compas_pneuform.study_pool.run_local`).
     workers : int, optional
         Processes of the local pool (default: the number of CPUs).
     progress : bool
         Show a tqdm progress bar.
     on_row : callable, optional
         ``on_row(rows_done)`` after each finished run (the finished rows in task order).
+    timeout : float, optional
+        Time limit of each run of the local pool (s); default
+        :data:`~compas_pneuform.study_pool.TIMEOUT_FACTOR` times the baseline's time, at least
+        :data:`~compas_pneuform.study_pool.MIN_TIMEOUT` s. With Dask the runs are not bounded.
 
     Returns
     -------
@@ -325,15 +342,15 @@ def run_study(tasks, *, scheduler=None, workers=None, progress=True, on_row=None
     def done(i, row):
         rows[i] = row
         bar.update(1)
+        if row.get("error"):
+            bar.write("study: run {} ({}) failed: {}".format(row.get("run"), row.get("sweep"), row["error"]))
         if on_row is not None:
             on_row([r for r in rows if r is not None])
 
     if scheduler is None:
         _single_thread()  # inherited by the spawned workers: deterministic single-threaded BLAS
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(run_one, t): i for i, t in enumerate(tasks)}
-            for f in as_completed(futures):
-                done(futures[f], f.result())
+        run_local(run_one, tasks, workers=workers or os.cpu_count() or 1, timeout=timeout, failed_row=failed_row,
+                  done=done)
     else:
         try:
             from distributed import Client, as_completed as dask_completed  # optional: the dask extra
@@ -344,7 +361,12 @@ def run_study(tasks, *, scheduler=None, workers=None, progress=True, on_row=None
             futures = client.map(run_one, tasks, pure=False)
             index = {f.key: i for i, f in enumerate(futures)}
             for f in dask_completed(futures):
-                done(index[f.key], f.result())
+                i = index[f.key]
+                try:
+                    row = f.result()
+                except Exception as e:  # the run failed on its worker: a row with the error
+                    row = failed_row(tasks[i], error_line(e), float("nan"))
+                done(i, row)
         finally:
             if client is not scheduler:
                 client.close()
@@ -443,7 +465,14 @@ def to_markdown(rows, *, title="Study"):
             "group s", "total s", "fit max %", "max %", "mean %", "surface error %", "converged (fit/mat/grp)"]
     out = ["## " + title, "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     yn = lambda b: "y" if b else "n"  # noqa: E731
+    failed = [r for r in rows if r.get("error")]
     for r in rows:
+        if r.get("error"):
+            cells = [r["run"], r["sweep"], r["level"], "{:.0e}".format(r["tol"]), r["fit_method"],
+                     r["materialise_method"], r["materials"], "-", "-", "-", "-", "{:.1f}".format(r["total_time_s"]),
+                     "-", "-", "-", "-", "**failed**"]
+            out.append("| " + " | ".join(str(c) for c in cells) + " |")
+            continue
         cells = [r["run"], r["sweep"], r["level"], "{:.0e}".format(r["tol"]), r["fit_method"], r["materialise_method"],
                  r["materials"], r["vertices"]]
         cells += ["{:.1f}".format(r[c]) for c in ("fit_time_s", "materialise_time_s", "group_time_s", "total_time_s")]
@@ -453,13 +482,17 @@ def to_markdown(rows, *, title="Study"):
     out += ["", "Deviations: max / mean distance of the free target vertices of the grouped, inflated membrane "
             "to the reference surface, in % of the span; surface error: the largest distance of its vertices, "
             "edge midpoints and triangle centroids. Times: wall clock per stage (s)."]
+    if failed:
+        out += ["", "Failed runs ({} of {}; total s: the time until the failure):".format(len(failed), len(rows)), ""]
+        out += ["- run {} ({}): {}".format(r["run"], r["sweep"], r["error"]) for r in failed]
     return "\n".join(out) + "\n"
 
 
 def refinement_rate(rows, column="surface_error"):
     """Observed order p of ``column`` under refinement (h halves per level): least squares of
     log2(error) against level over the baseline and resolution rows; returns (levels, errors, p)."""
-    pts = sorted({(r["level"], r[column]) for r in rows if r["sweep"] in ("baseline", "resolution")})
+    pts = sorted({(r["level"], r[column]) for r in rows
+                  if r["sweep"] in ("baseline", "resolution") and not r.get("error") and r.get(column) is not None})
     levels = np.array([p[0] for p in pts], float)
     errors = np.array([p[1] for p in pts], float)
     p = float(-np.polyfit(levels, np.log2(errors), 1)[0]) if len(pts) > 1 else float("nan")
@@ -489,10 +522,15 @@ def main(args):
     os.makedirs(outdir, exist_ok=True)
     partial = os.path.join(outdir, "study.csv")  # rewritten after every run: a long study can be followed
     rows = run_study(tasks, scheduler=args.scheduler, workers=args.workers, progress=True,
-                     on_row=lambda done: io.write_text_atomic(to_csv(done), partial, inputs=scene.sources))
+                     on_row=lambda done: io.write_text_atomic(to_csv(done), partial, inputs=scene.sources),
+                     timeout=getattr(args, "run_timeout", None))
     title = os.path.splitext(os.path.basename(args.scene))[0].replace(".scene", "")
     written = write_results(rows, outdir, title=title, inputs=scene.sources)
     print("pneuform study: {} runs -> {}".format(len(rows), ", ".join(written["files"].values())))
+    failed = [r for r in rows if r.get("error")]
+    if failed:
+        print("pneuform study: warning: {} of {} runs failed (their rows have the error column filled; see study.md)"
+              .format(len(failed), len(rows)), file=sys.stderr)
     for column in ("surface_error", "max_deviation", "fit_max_deviation"):
         levels, errors, p = refinement_rate(rows, column)
         if len(levels) > 1:

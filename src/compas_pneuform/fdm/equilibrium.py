@@ -25,6 +25,9 @@ from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, LinearOperator
 from ..errors import ConvergenceError, InputError, NoEquilibriumError
 from .._core import SparseCholesky
 from .loads import FaceLoads, SparsePattern
+from .singular import factor_or_raise
+from .singular import singular_error
+from .singular import singular_vertices
 
 __all__ = ["EquilibriumResult", "FDMData", "solve_equilibrium"]
 
@@ -310,7 +313,9 @@ class FDMData:
                 lu = _factor_spd(self.D, self)
                 sol = lu.solve(b)
             except RuntimeError:
-                raise InputError("the force density matrix is singular (check q and the supports)") from None
+                vertices, why = singular_vertices(self._tangent(x, 0.0, 0.0), self.free)
+                raise InputError("the force density matrix is singular at vertices {}: {} (check q and the "
+                                 "supports)".format(vertices, why)) from None
             if not np.isfinite(sol).all():
                 raise InputError("the force density matrix is singular (check q and the supports)")
             x[self.free] = sol
@@ -444,17 +449,21 @@ class FDMData:
 
         ``rhs`` and the result are (nf, 3) arrays over the free vertices; ``K = dR/dx`` at the
         equilibrium ``state`` includes the load stiffness of pressure and area load. The
-        factorisation is computed once per state and reused.
+        factorisation is computed once per state and reused. A singular ``K`` raises
+        :class:`~compas_pneuform.errors.SingularSystemError` naming its vertices.
         """
         geometric = self.loads is not None and (pressure or area_load)
         if not geometric:
             if state.dlu is None:
-                state.dlu = _factor_spd(self.D, self)
+                try:
+                    state.dlu = _factor_spd(self.D, self)
+                except RuntimeError as e:  # singular: its vertices named from D (x) I_3
+                    raise singular_error(self._tangent(state.x, 0.0, 0.0), self.free, "adjoint solve", e) from None
             lu = state.dlu
             return lambda rhs, trans=False: lu.solve(np.asarray(rhs, float).reshape(-1, 3))
         if state.lu is None or state.lu_x is None or not np.array_equal(state.lu_x, state.x):
-            state.lu = splu(self._tangent(state.x, pressure, area_load).tocsc(), permc_spec="MMD_AT_PLUS_A",
-                            diag_pivot_thresh=0.1)
+            state.lu = factor_or_raise(self._tangent(state.x, pressure, area_load).tocsc(), self.free, "adjoint solve",
+                                       permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
             state.lu_x = state.x.copy()
         lu = state.lu
         return lambda rhs, trans=False: lu.solve(np.asarray(rhs, float).ravel(),

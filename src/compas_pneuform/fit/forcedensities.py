@@ -57,7 +57,7 @@ from scipy.optimize import minimize
 from tqdm.auto import tqdm
 
 from ..discrete.surface import TriangleSurface
-from ..errors import ConvergenceError, InputError, NoEquilibriumError
+from ..errors import ConvergenceError, InputError, NoEquilibriumError, SingularSystemError
 from ..fdm.equilibrium import EquilibriumResult, FDMData
 from .certificate import Certificate, certify
 from .methods import gradient_descent, levenberg_marquardt, outer_loop, projected_stationarity
@@ -298,7 +298,12 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
     if bar is not None:
         bar.close()
 
-    f, g, res = problem.value_and_grad(q)
+    try:
+        f, g, res = problem.value_and_grad(q)
+    except SingularSystemError as e:
+        raise SingularSystemError("the fit ends at force densities whose equilibrium has a singular tangent ({}); "
+                                  "support the vertices named, or give them stiffer edges (qbounds)".format(e),
+                                  vertices=e.vertices, iterations=iterations) from None
     stationarity = projected_stationarity(f, g * q, np.log(q), sbounds, active)
     x = res.vertices
     if surface is not None:

@@ -7,7 +7,7 @@ import numpy as np
 from scipy.sparse import bmat, coo_matrix, diags, identity
 from scipy.sparse.linalg import splu
 
-from ..errors import ConvergenceError, NoEquilibriumError
+from ..errors import ConvergenceError, NoEquilibriumError, SingularSystemError
 from .problem import full
 
 __all__ = ["projected_stationarity", "outer_loop", "gradient_descent", "levenberg_marquardt"]
@@ -168,7 +168,11 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
     Hr = Hr + identity(3 * nf) * (1e-9 * max(float(Hr.diagonal().max()), 1e-300))
 
     def stationarity(state, r, model, s, f):
-        return projected_stationarity(f, problem.model_gradient(state, model, r) * np.exp(s), s, sbounds, active)
+        try:
+            g = problem.model_gradient(state, model, r)
+        except SingularSystemError:
+            return np.inf  # no adjoint at a singular tangent: not a stationary point the test can certify
+        return projected_stationarity(f, g * np.exp(s), s, sbounds, active)
 
     state, r = evaluate(s)
     f = float(r @ r)
@@ -188,10 +192,15 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
         B = coo_matrix((vals[keep], (rows[keep], cols[keep])), shape=(3 * nf, m)).tocsr()
         g = -(Jx.T @ r)
         if mu is None:  # initial damping ~ 1e-3 of the curvature of f along the gradient
-            lam0 = data.adjoint(state, full(x, free, (Jx.T @ r).reshape(-1, 3)), pressure=pl["pressure"],
-                                area_load=pl["area_load"])
-            grad = -data.dresidual_dq_T(x, lam0) * qq
-            mu = 1e-3 * max(float(np.abs(grad).max()) ** 2 / max(f, 1e-300), 1e-300)
+            try:
+                lam0 = data.adjoint(state, full(x, free, (Jx.T @ r).reshape(-1, 3)), pressure=pl["pressure"],
+                                    area_load=pl["area_load"])
+                grad = -data.dresidual_dq_T(x, lam0) * qq
+                mu = 1e-3 * max(float(np.abs(grad).max()) ** 2 / max(f, 1e-300), 1e-300)
+            except SingularSystemError:
+                # singular tangent at the start (a limit point): no gradient to scale by; a damping of
+                # the size of f keeps the first steps in log q short, the KKT system stays regular
+                mu = max(f, 1e-300)
         checked = False
         for attempt in range(40):
             # variables the step would push across a bound are moved onto it and held there (their

@@ -20,7 +20,9 @@ from ..discrete.checks import face_quality
 from ..discrete.surface import TargetSurface
 from ..discrete.triangulation import triangulate
 from ..errors import ConvergenceError
+from ..errors import NoEquilibriumError
 from ..errors import SceneError
+from ..errors import SingularSystemError
 from ..fem.membrane import simulate_membrane
 from ..fit import fit_forcedensities
 from ..materialise import MaterialiseProblem
@@ -29,6 +31,8 @@ from ..materialise import initial_materialisation
 from ..materialise import optimise
 from ..scene import Scene
 from .continuation import exponents
+from .deadends import StageFailure
+from .deadends import repaired_start
 from .continuation import ladder
 from .grouped import group_stage
 from .settings import FitSettings
@@ -128,9 +132,14 @@ def fit_stage(scene, *, progress=False):
     deviation_tol = float(settings.deviation_tol) * s  # a scene's deviation_tol is a fraction of the span
     loads = dict(pressure=scene.pressure, area_load=area_load(scene), point_loads=scene.point_loads(target))
     options = dict(settings.as_dict(), deviation_tol=deviation_tol)
-    result = fit_forcedensities(vertices=vertices, edges=edges, fixed=fixed, faces=faces, target_vertices=vertices,
-                                target_surface=TargetSurface(vertices, faces), progress=Reporter(progress).bar,
-                                **loads, **options)
+    try:
+        result = fit_forcedensities(vertices=vertices, edges=edges, fixed=fixed, faces=faces, target_vertices=vertices,
+                                    target_surface=TargetSurface(vertices, faces), progress=Reporter(progress).bar,
+                                    **loads, **options)
+    except SingularSystemError as e:  # the vertices by their keys in the target
+        named = [keys[i] for i in e.vertices]
+        raise SingularSystemError("fit: {} (vertex keys {})".format(one_line(e), named), vertices=named,
+                                  iterations=e.iterations) from None
     return FitStage(scene=scene, keys=keys, vertices=vertices, edges=edges, faces=faces, fixed=fixed,
                     supports=supports, result=result, span=s, deviation_tol=deviation_tol, loads=loads,
                     time_s=time.perf_counter() - start, warnings=[warning] if warning else [])
@@ -245,11 +254,12 @@ def materialise_stage(fit, settings, mat, say):
            "pressure_bounds": pressure_bounds if scene.pressure else None,
            "bounds": bounds, "optimise_pressure": settings.optimise_pressure, "tol": settings.tol}
     say.begin("initial")
-    ev0 = problem.evaluate(init.relative_thickness, init.strain, scene.pressure, gradient=False)
+    ev0, tau0, strain0, pressure0, repair = repaired_start(problem, init, scene.pressure, settings, say,
+                                                           free_boundary(fit), fit.keys)
     d0 = float(problem.surface_deviation(ev0.vertices).max())
-    say("materialise", "initial materialisation: r = {:.5f}, max deviation {:.4g} m".format(init.r, d0))
+    say("materialise", "initial materialisation: r = {:.5f}, max deviation {:.4g} m".format(1.0 / (1.0 + strain0), d0))
     say.begin("materialise")
-    opt = optimise(problem, thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
+    opt = optimise(problem, thickness0=tau0, strain0=strain0, pressure0=pressure0,
                    method=settings.method, maxiter=settings.maxiter, free_rest=free_rest,
                    popsize=settings.popsize, **bkw)
     say("materialise", "materialise ({}): max deviation {:.4g} m in {:.1f} s".format(opt.method, opt.max_deviation, opt.time_s))
@@ -265,7 +275,18 @@ def materialise_stage(fit, settings, mat, say):
     else:
         norms = [2.0]
     return MaterialiseStage(problem=problem, init=init, initial_deviation=d0, sum_of_squares=opt_sq, result=opt,
-                            norms=norms, bounds=bkw, time_s=time.perf_counter() - t0)
+                            norms=norms, bounds=bkw, time_s=time.perf_counter() - t0, repair=repair)
+
+
+def free_boundary(fit):
+    """Indices of the free vertices of the fit on a free edge (an edge of one face only)."""
+    count = {}
+    for face in fit.faces:
+        for a, b in zip(face, list(face[1:]) + [face[0]]):
+            key = (min(a, b), max(a, b))
+            count[key] = count.get(key, 0) + 1
+    fixed = set(np.asarray(fit.fixed).tolist())
+    return {int(i) for edge, c in count.items() if c == 1 for i in edge if i not in fixed}
 
 
 def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
@@ -294,9 +315,18 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
     fit = fit_stage(scene, progress=progress)
     report = fit.to_report()
     say("fit", "fit: max deviation {:.4g} m ({:.3%} of span)".format(report["max_deviation"], report["max_deviation_ratio"] or 0))
-    mstage = materialise_stage(fit, ms, mat, say)
-    say.begin("group")
-    gstage = group_stage(mstage, int(scene.materials), ms, say)
+    stage = "initial"
+    try:
+        mstage = materialise_stage(fit, ms, mat, say)
+        stage = "group"
+        say.begin("group")
+        gstage = group_stage(mstage, int(scene.materials), ms, say)
+    except StageFailure as e:
+        e.partial["fit"] = fit
+        raise
+    except (ConvergenceError, NoEquilibriumError) as e:  # a solver failed later: the same one line, what there is kept
+        raise StageFailure("{}: {}".format("materialise" if stage == "initial" else stage, one_line(e)),
+                           stage="materialise" if stage == "initial" else stage, partial={"fit": fit}) from None
     cables = cable_net(edges=fit.edges, forces=fit.forces, lengths=fit.lengths, EA=float(ms.cable_EA))
     return PipelineResult(scene=scene, settings=ms, material=mat, fit=fit, materialise=mstage, grouped=gstage,
                           cables=cables, time_s=time.perf_counter() - start)

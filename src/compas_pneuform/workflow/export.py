@@ -11,8 +11,10 @@ from compas.datastructures import Mesh
 
 from .. import io
 from .. import plotting
+from . import report
+from .units import report_in_units
 
-__all__ = ["fit_mesh", "simulate_mesh", "membrane_mesh", "pipeline_meshes", "write_pipeline", "write_stage"]
+__all__ = ["fit_mesh", "simulate_mesh", "membrane_mesh", "pipeline_meshes", "write_pipeline", "write_failure", "write_stage"]
 
 
 def fit_mesh(stage):
@@ -167,6 +169,28 @@ def write_pipeline(result, outdir):
     report = result.to_report(files=files)
     io.write_json_atomic(report, path("report.json"), inputs=inputs)
     return report
+
+
+def write_failure(failure, outdir):
+    """What a failed pipeline has (:class:`~compas_pneuform.workflow.deadends.StageFailure`): the fit
+    (``fit.json``, ``fig_forcedensities.png``) and ``report.json`` with the failed stage; returns the report."""
+    outdir = os.fspath(outdir)
+    os.makedirs(outdir, exist_ok=True)
+    fit = failure.partial.get("fit")
+    inputs = list(fit.scene.sources) if fit is not None else []
+    files = {}
+    if fit is not None:
+        io.write_json_atomic(fit.mesh, os.path.join(outdir, "fit.json"), inputs=inputs)
+        plotting.plot_forcedensities(os.path.join(outdir, "fig_forcedensities.png"), vertices=fit.fitted_vertices,
+                                     edges=fit.edges, forcedensities=fit.forcedensities, fixed=fit.fixed,
+                                     reactions=fit.reactions)
+        files = {"fit": "fit.json", "fig_forcedensities": "fig_forcedensities.png"}
+    rep = report.failure_report(failure)
+    if fit is not None:
+        report_in_units(rep, fit.scene)
+    rep["files"] = files
+    io.write_json_atomic(rep, os.path.join(outdir, "report.json"), inputs=inputs)
+    return rep
 
 
 def write_stage(stage, output, report_path=None):

@@ -16,7 +16,7 @@ from ..discrete.triangulation import SCHEME
 from .settings import FitSettings
 from .settings import MaterialiseSettings
 
-__all__ = ["fit_report", "simulate_report", "pipeline_report"]
+__all__ = ["fit_report", "simulate_report", "pipeline_report", "failure_report"]
 
 FIXED_EDGES_NOTE = "edges between two supports do not change the equilibrium: not optimised, q kept at its start value"
 SURFACE = "target, {} triangulation".format(SCHEME)
@@ -230,7 +230,8 @@ def pipeline_report(result, files=None):
                "thickness_min": float(init.relative_thickness.min()),
                "thickness_max": float(init.relative_thickness.max()),
                "max_deviation": m.initial_deviation, "max_deviation_ratio": ratio(m.initial_deviation, span),
-               "met": met(m.initial_deviation, span, target), "target_ratio": target}
+               "met": met(m.initial_deviation, span, target), "target_ratio": target,
+               "repair": getattr(m, "repair", None)}
     cables = result.cables
     report = {
         "fit": fit_report(result.fit),  # in metres here: the whole report goes into the scene's units at once
@@ -255,4 +256,20 @@ def pipeline_report(result, files=None):
     }
     if files is not None:
         report["files"] = dict(files)
+    return report
+
+
+def failure_report(failure):
+    """The report of a pipeline that stopped at a failed stage (``report.json``): the fit's report,
+    ``failed`` (``stage``, ``error``: one line, ``vertices``: keys of the region) and
+    ``converged``/``met`` false (lengths in metres; see :mod:`~compas_pneuform.workflow.units`)."""
+    fit = failure.partial.get("fit")
+    report = {"fit": fit_report(fit)} if fit is not None else {}
+    report.update({
+        "failed": {"stage": failure.stage, "error": " ".join(str(failure).split()), "vertices": list(failure.vertices)},
+        "converged": False,
+        "met": False,
+        "warnings": (list(fit.warnings) if fit is not None else []) + ["the {} stage failed: {}".format(
+            failure.stage, " ".join(str(failure).split()))],
+    })
     return report

@@ -124,7 +124,8 @@ class MaterialiseStage:
     :class:`~compas_pneuform.materialise.InitialMaterialisation`, ``initial_deviation`` (m, max of
     the initial design), ``sum_of_squares`` and ``result`` (the eq-18 stage and the last per-face
     stage, :class:`~compas_pneuform.materialise.MaterialiseResult`), ``norms`` (exponents kept),
-    ``bounds`` (keyword bounds shared by every stage), ``time_s``.
+    ``bounds`` (keyword bounds shared by every stage), ``time_s``, ``repair`` (None, or how the
+    start was repaired when the initial design had no equilibrium: :mod:`~compas_pneuform.workflow.deadends`).
     """
 
     problem: Any
@@ -135,6 +136,7 @@ class MaterialiseStage:
     norms: list
     bounds: dict
     time_s: float
+    repair: Any = None
 
 
 @dataclass
