@@ -54,6 +54,20 @@ def _faces(vertices, faces, values, ax, cmap, norm):
     ax.add_collection3d(Poly3DCollection(polys, facecolors=colours, edgecolors=(0, 0, 0, 0.25), linewidths=0.2))
 
 
+def _cables(vertices, cables, forces, ax):
+    """Cables as thick dark-red lines, width growing with the force (N); labelled in the legend."""
+    if cables is None or not len(cables):
+        return
+    V = np.asarray(vertices, dtype=float)
+    C = np.asarray(cables, dtype=int).reshape(-1, 2)
+    F = np.ones(len(C)) if forces is None else np.abs(np.asarray(forces, dtype=float))
+    width = 1.0 + 3.0 * F / max(float(F.max()), 1e-300)
+    ax.add_collection3d(Line3DCollection(V[C], colors="darkred", linewidths=width,
+                                         label="cables (max {:.3g} kN)".format(float(F.max()) / 1e3)
+                                         if forces is not None else "cables"))
+    ax.legend(loc="upper left", fontsize=7)
+
+
 def plot_forcedensities(path, *, vertices, edges, forcedensities, fixed=(), reactions=None, title=None):
     """Fitted network: edges coloured and sized by force density (N/m), reactions in green.
 
@@ -100,7 +114,7 @@ def plot_forcedensities(path, *, vertices, edges, forcedensities, fixed=(), reac
     return _save(fig, path)
 
 
-def plot_thickness(path, *, vertices, faces, thickness, bounds=None, title=None):
+def plot_thickness(path, *, vertices, faces, thickness, bounds=None, title=None, cables=None, cable_forces=None):
     """Membrane faces coloured by relative thickness t / t0.
 
     Parameters
@@ -113,6 +127,10 @@ def plot_thickness(path, *, vertices, faces, thickness, bounds=None, title=None)
         Relative thickness per face.
     bounds : (float, float), optional
         Colour range (default the thickness bounds of the data).
+    cables : array_like of int (m, 2), optional
+        Vertex pairs of the cables of a hybrid materialisation, drawn as lines.
+    cable_forces : array_like (m,), optional
+        Their forces (N): line width.
 
     Returns
     -------
@@ -123,11 +141,12 @@ def plot_thickness(path, *, vertices, faces, thickness, bounds=None, title=None)
     fig, ax = _axes(vertices, title or "Optimised membrane thickness")
     norm = Normalize(lo, hi if hi > lo else lo + 1.0)
     _faces(vertices, faces, t, ax, "viridis", norm)
+    _cables(vertices, cables, cable_forces, ax)
     fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=ax, shrink=0.6, pad=0.12, label="thickness / standard membrane")
     return _save(fig, path)
 
 
-def plot_deviation(path, *, vertices, faces, deviation, span=None, title=None):
+def plot_deviation(path, *, vertices, faces, deviation, span=None, title=None, cables=None, cable_forces=None):
     """Membrane faces coloured by the mean deviation of their vertices from the target.
 
     Parameters
@@ -140,6 +159,8 @@ def plot_deviation(path, *, vertices, faces, deviation, span=None, title=None):
         Distance of each vertex to the target surface (m).
     span : float, optional
         Largest span (m); with it the colour bar is in percent of the span.
+    cables, cable_forces : optional
+        As in :func:`plot_thickness`.
 
     Returns
     -------
@@ -152,6 +173,7 @@ def plot_deviation(path, *, vertices, faces, deviation, span=None, title=None):
         d.max() * unit, "% of span" if span else "m"))
     norm = Normalize(0.0, max(d.max() * unit, 1e-12))
     _faces(vertices, faces, per_face * unit, ax, "magma_r", norm)
+    _cables(vertices, cables, cable_forces, ax)
     fig.colorbar(ScalarMappable(norm=norm, cmap="magma_r"), ax=ax, shrink=0.6, pad=0.12, label=label)
     return _save(fig, path)
 

@@ -54,6 +54,14 @@ class MaterialiseResult(NamedTuple):
         Relative thickness of each group (grouped result only).
     rest_offset : ndarray (N, 3) or None
         Offset of the rest shape from the scaled target (free rest shape only) (m).
+    cable_rest_length : ndarray (m,) or None
+        Rest length of each cable of a hybrid materialisation (m).
+    cable_EA : ndarray (m,) or None
+        Axial stiffness of each cable (N).
+    cable_forces : ndarray (m,) or None
+        Axial force of each cable at the equilibrium (N).
+    cable_strain : ndarray (m,) or None
+        Engineering strain (l - l0) / l0 of each cable at the equilibrium.
     """
 
     r: float
@@ -76,11 +84,17 @@ class MaterialiseResult(NamedTuple):
     labels: np.ndarray = None
     group_thickness: np.ndarray = None
     rest_offset: np.ndarray = None
+    cable_rest_length: np.ndarray = None
+    cable_EA: np.ndarray = None
+    cable_forces: np.ndarray = None
+    cable_strain: np.ndarray = None
 
 
 def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0, history, method, message,
-            labels=None, groups=None, x0=None, norm=2.0):
-    ev = problem.evaluate(tau, c, p, offset=offset, gradient=False, x0=x0, norm=norm)
+            labels=None, groups=None, x0=None, norm=2.0, cable_rest_length=None):
+    ev = problem.evaluate(tau, c, p, offset=offset, gradient=False, x0=x0, norm=norm, cable_rest_length=cable_rest_length)
+    hybrid = len(problem.cables) > 0
+    l0 = problem.state[1][4] if hybrid else None
     d = problem.surface_deviation(ev.vertices)
     r = 1.0 / (1.0 + c)
     return MaterialiseResult(
@@ -104,14 +118,21 @@ def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0,
         labels=labels,
         group_thickness=groups,
         rest_offset=None if offset is None else np.asarray(offset, float).copy(),
+        cable_rest_length=None if not hybrid else np.array(l0, dtype=float),
+        cable_EA=None if not hybrid else problem.cable_EA.copy(),
+        cable_forces=None if not hybrid else np.asarray(ev.fem.cable_forces, dtype=float).copy(),
+        cable_strain=None if not hybrid else np.asarray(ev.fem.cable_strain, dtype=float).copy(),
     )
 
 
 def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
             maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0,
-            rest_bound=3.0, norm=2.0, rest_limit=None):
+            rest_bound=3.0, norm=2.0, rest_limit=None, cable_rest0=None, cable_strain=None, cable_bounds=(-1.0, 4.0)):
     t_start = time.perf_counter()
-    fun = ParameterVector(problem, M, strain0, pressure0, fix_pressure, free_rest, norm)
+    if cable_rest0 is None and len(problem.cables):
+        cable_rest0 = problem.cable_rest_length
+    fun = ParameterVector(problem, M, strain0, pressure0, fix_pressure, free_rest, norm, cable_rest0=cable_rest0,
+                          cable_strain=cable_strain)
     lo, hi = bounds
     c_lo, c_hi = strain_bounds
     z0 = [np.clip(z_tau0, lo, hi), [1.0]]
@@ -127,6 +148,9 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         b = (rest_bound * strain0 * problem.h if rest_limit is None else float(rest_limit)) / fun.offset_scale
         z0.append(np.clip(off / fun.offset_scale, -b, b))
         bnds += [(-b, b)] * len(off)
+    if fun.cable_ref is not None:
+        z0.append(np.zeros(len(fun.cable_ref)))
+        bnds += [tuple(map(float, cable_bounds))] * len(fun.cable_ref)
     z0 = np.concatenate(z0)
 
     def cb(intermediate_result):
@@ -160,6 +184,7 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         message="max deviation {:.3g} m <= deviation_tol".format(fun.best_dev) if reached else opt.message,
         labels=labels,
         groups=None if labels is None else np.asarray(z[: M.shape[1]], float), x0=fun.best_x, norm=norm,
+        cable_rest_length=fun.cable_rest_length(z),
     )
 
 
@@ -239,6 +264,9 @@ def optimise(
     norm=2.0,
     offset0=None,
     callback=None,
+    cable_rest0=None,
+    cable_strain=None,
+    cable_bounds=(-1.0, 4.0),
 ):
     """Optimise the relative thickness per face, the rest scale r and the pressure p (eq 18).
 
@@ -289,6 +317,14 @@ def optimise(
     offset0 : array_like (N, 3), optional
         With ``free_rest``: start rest offset (m).
     callback : callable(iteration, best objective), optional
+    cable_rest0 : array_like (m,), optional
+        Adjoint only, with a problem with cables: start rest lengths of the cables (m; default the
+        problem's ``cable_rest_length``); they are optimised with the thicknesses (see
+        :class:`~compas_pneuform.materialise.parameters.ParameterVector`).
+    cable_strain : array_like (m,), optional
+        Working strain of each cable at the start (fitted force / EA), the scale of its variable.
+    cable_bounds : (float, float)
+        Bounds of the scaled cable variables: l0 = l_ref (1 - cable_strain z), z within these.
 
     Returns
     -------
@@ -304,7 +340,7 @@ def optimise(
                        tol=tol, callback=callback, method="adjoint-free-rest" if free_rest else "adjoint",
                        free_rest=free_rest, deviation_tol=deviation_tol, rest_bound=rest_bound, norm=norm,
                        rest_limit=rest_limit,
-                       offset0=offset0)
+                       offset0=offset0, cable_rest0=cable_rest0, cable_strain=cable_strain, cable_bounds=cable_bounds)
     if method == "ga":
         return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
                    fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,
@@ -332,6 +368,9 @@ def optimise_grouped(
     deviation_tol=0.0,
     norm=2.0,
     callback=None,
+    cable_rest0=None,
+    cable_strain=None,
+    cable_bounds=(-1.0, 4.0),
 ):
     """Re-optimise k group thicknesses, r and p with the face-to-group assignment fixed.
 
@@ -347,7 +386,7 @@ def optimise_grouped(
     group_thickness0 : array_like (k,)
         Start relative thickness of each group.
     strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest,
-    rest_bound, rest_limit, deviation_tol, norm, callback
+    rest_bound, rest_limit, deviation_tol, norm, callback, cable_rest0, cable_strain, cable_bounds
         As in :func:`optimise`.
     offset0 : array_like (N, 3), optional
         Start rest offset (m) with ``free_rest`` (e.g. the ungrouped result's ``rest_offset``).
@@ -369,4 +408,5 @@ def optimise_grouped(
                    pressure_bounds=pressure_bounds, fix_pressure=not optimise_pressure, maxiter=maxiter,
                    tol=tol, callback=callback, method="adjoint-grouped" + ("-free-rest" if free_rest else ""),
                    labels=labels, free_rest=free_rest, offset0=offset0, deviation_tol=deviation_tol,
-                   rest_bound=rest_bound, norm=norm, rest_limit=rest_limit)
+                   rest_bound=rest_bound, norm=norm, rest_limit=rest_limit, cable_rest0=cable_rest0,
+                   cable_strain=cable_strain, cable_bounds=cable_bounds)

@@ -1,7 +1,13 @@
 """The optimisation vector of a materialisation and its map to the model parameters.
 
-z = [z_tau (tau = M z_tau: per face, or per group), c / c0, (p / p0), (offset / h)]: thickness,
-rest strain c (r = 1 / (1 + c)), pressure (Pa) and rest-vertex offsets (m), scaled to order one.
+z = [z_tau (tau = M z_tau: per face, or per group), c / c0, (p / p0), (offset / h), (z_cable)]:
+thickness, rest strain c (r = 1 / (1 + c)), pressure (Pa), rest-vertex offsets (m) and the rest
+lengths of the cables of a hybrid materialisation (m), scaled to order one.
+
+The cables' rest lengths are ``l0 = l_ref (1 - e_ref z_cable)``: ``l_ref`` the start rest lengths,
+``e_ref`` the working strain of each cable at the start (its fitted force / EA, at least 1e-4), so
+that z_cable = 0 is the start and z_cable = 1 about doubles the cable's force (the cable's strain
+grows by e_ref), z_cable = -1 makes it about slack.
 """
 
 import numpy as np
@@ -14,7 +20,8 @@ __all__ = ["ParameterVector"]
 class ParameterVector:
     """L-BFGS-B over z = [z_tau (tau = M z_tau), c / c0, (p / p0), (offset / h)] with failure handling."""
 
-    def __init__(self, problem, M, strain0, pressure0, fix_pressure, free_rest, norm=2.0):
+    def __init__(self, problem, M, strain0, pressure0, fix_pressure, free_rest, norm=2.0, cable_rest0=None,
+                 cable_strain=None):
         self.pb, self.M = problem, M
         self.norm = float(norm)
         self.c0, self.p0 = float(strain0), float(pressure0)
@@ -23,6 +30,11 @@ class ParameterVector:
         self.nt = M.shape[1]
         self.nz = self.nt + 1 + (0 if self.fix_p else 1)
         self.offset_scale = problem.h  # rest offsets in units of the mean edge length  # rest offsets are a few percent of an edge
+        self.n_off = 3 * len(problem.target) if self.free_rest else 0
+        self.cable_ref = None if cable_rest0 is None else np.asarray(cable_rest0, dtype=float).ravel()
+        if self.cable_ref is not None:
+            e = np.full(len(self.cable_ref), 1e-3) if cable_strain is None else np.asarray(cable_strain, float).ravel()
+            self.cable_scale = self.cable_ref * np.maximum(e, 1e-4)  # m per unit of z_cable
         self.nfail = 0
         self.f_scale = None
         self.last = None  # (f, g) of the last successful evaluation
@@ -37,8 +49,14 @@ class ParameterVector:
         tau = self.M @ z[: self.nt]
         c = self.c0 * z[self.nt]
         p = self.p0 if self.fix_p else self.p0 * z[self.nt + 1]
-        offset = z[self.nz :].reshape(-1, 3) * self.offset_scale if self.free_rest else None
+        offset = z[self.nz : self.nz + self.n_off].reshape(-1, 3) * self.offset_scale if self.free_rest else None
         return tau, c, p, offset
+
+    def cable_rest_length(self, z):
+        """Rest lengths of the cables (m) of z, or None without cables."""
+        if self.cable_ref is None:
+            return None
+        return self.cable_ref - self.cable_scale * np.asarray(z[self.nz + self.n_off :], dtype=float)
 
     def __call__(self, z):
         self.nfev += 1
@@ -48,7 +66,7 @@ class ParameterVector:
             # sit on another branch (SVK membranes have several equilibria where in compression)
             self.pb.warm_start(self.best_x, self.best_params)
         try:
-            ev = self.pb.evaluate(tau, c, p, offset=offset, norm=self.norm)
+            ev = self.pb.evaluate(tau, c, p, offset=offset, norm=self.norm, cable_rest_length=self.cable_rest_length(z))
         except PneuformError:
             self.nfail += 1
             if self.last is None:
@@ -66,6 +84,8 @@ class ParameterVector:
             g.append([ev.grad_pressure * self.p0])
         if self.free_rest:
             g.append(ev.grad_rest.ravel() * self.offset_scale)
+        if self.cable_ref is not None:
+            g.append(-ev.grad_cable_rest_length * self.cable_scale)
         g = np.concatenate(g) * self.f_scale
         f = ev.objective * self.f_scale
         self.last = (f, g, np.array(z, dtype=float))

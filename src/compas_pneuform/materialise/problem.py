@@ -77,6 +77,7 @@ class Evaluation(NamedTuple):
     deviation: np.ndarray
     fem: object
     grad_rest: np.ndarray = None
+    grad_cable_rest_length: np.ndarray = None
 
 
 def power_mean_squared(u, P):
@@ -151,6 +152,12 @@ class MaterialiseProblem:
         Distance to the closest point of the target surface, or to the target vertex.
     tol : float
         Newton tolerance of the FEM (N).
+    cables : array_like of int (m, 2), optional
+        Hybrid materialisation: target vertex pairs joined by tension-only cables (the FEM's
+        ``cables``), with their axial stiffness ``cable_EA`` (N, one or per cable) and start rest
+        lengths ``cable_rest_length`` (m, per cable; default their target lengths). The rest
+        lengths are parameters of :meth:`evaluate` (``cable_rest_length``) with the adjoint
+        gradient ``grad_cable_rest_length``; ``cable_EA`` is changed by :meth:`set_cable_EA`.
     """
 
     def __init__(
@@ -170,6 +177,9 @@ class MaterialiseProblem:
         rest_smoothing=1e-2,
         objective="surface",
         tol=1e-9,
+        cables=None,
+        cable_EA=None,
+        cable_rest_length=None,
     ):
         if objective not in ("surface", "vertex"):
             raise InputError(f"materialise: objective must be 'surface' or 'vertex', got {objective!r}")
@@ -205,9 +215,22 @@ class MaterialiseProblem:
         self.d_rest_dr = (self.target - self.centre).ravel()
         self.measured = np.ones(n, dtype=bool)
         self.measured[self.fixed] = False
+        self.cables = np.zeros((0, 2), dtype=int) if cables is None else np.asarray(cables, dtype=int).reshape(-1, 2)
+        if len(self.cables) and (self.cables.min() < 0 or self.cables.max() >= n):
+            raise InputError(f"materialise: a cable vertex index is outside 0..{n - 1}")
         self.model = MembraneModel(
-            rest_vertices=self.target, triangles=self.tri.triangles, fixed=self.fixed, E=self.E, nu=self.nu
+            rest_vertices=self.target, triangles=self.tri.triangles, fixed=self.fixed, E=self.E, nu=self.nu,
+            cables=self.cables if len(self.cables) else None,
         )
+        self.cable_lengths = np.linalg.norm(self.target[self.cables[:, 1]] - self.target[self.cables[:, 0]], axis=1)
+        self.cable_EA = None
+        self.cable_rest_length = self.cable_lengths.copy()
+        if len(self.cables):
+            if cable_EA is None:
+                raise InputError("materialise: cables need their axial stiffness cable_EA (N)")
+            self.set_cable_EA(cable_EA)
+            if cable_rest_length is not None:
+                self.cable_rest_length = self._cable_lengths(cable_rest_length)
         self.point_loads = None
         if self.area_load and concrete == "dead":
             X = self.target[self.tri.triangles]
@@ -230,11 +253,31 @@ class MaterialiseProblem:
         """Start the next equilibrium from ``x`` ((N, 3) m), the equilibrium of ``params``."""
         self._x, self._params = x, params
 
+    # -- cables -------------------------------------------------------------------------------
+
+    def set_cable_EA(self, EA):
+        """Axial stiffness of the cables (N, one value or one per cable); keeps the warm start."""
+        a = np.broadcast_to(np.asarray(EA, dtype=float), (len(self.cables),)).copy()
+        bad = np.flatnonzero(~(np.isfinite(a) & (a > 0)))
+        if bad.size:
+            raise InputError(f"materialise: cable_EA of cable {int(bad[0])} must be positive (N), got {a[bad[0]]}")
+        self.cable_EA = a
+
+    def _cable_lengths(self, l0):
+        a = np.asarray(l0, dtype=float).ravel()
+        if a.shape != (len(self.cables),) or not np.all(np.isfinite(a) & (a > 0)):
+            raise InputError(f"materialise: cable_rest_length must be {len(self.cables)} positive lengths (m)")
+        return a
+
     # -- pieces -------------------------------------------------------------------------------
 
-    def loads(self, tau, pressure):
-        """Keyword loads of the FEM for relative thickness ``tau`` (F,) and pressure (Pa)."""
+    def loads(self, tau, pressure, cable_rest_length=None):
+        """Keyword loads of the FEM for relative thickness ``tau`` (F,), pressure (Pa) and, with
+        cables, their rest lengths (m; default ``self.cable_rest_length``)."""
         kw = {"thickness": self.t0 * np.asarray(tau, dtype=float)[self.tri.face]}
+        if len(self.cables):
+            kw["cable_EA"] = self.cable_EA
+            kw["cable_rest_length"] = self.cable_rest_length if cable_rest_length is None else cable_rest_length
         if pressure:
             kw["pressure"] = float(pressure)
         if self.point_loads is not None:
@@ -251,7 +294,7 @@ class MaterialiseProblem:
         rest = scaled_rest(self.target, self.centre, 1.0 / (1.0 + strain))
         return rest if offset is None else rest + np.asarray(offset, dtype=float).reshape(rest.shape)
 
-    def equilibrium(self, tau, strain, pressure, *, offset=None, x0=None):
+    def equilibrium(self, tau, strain, pressure, *, offset=None, x0=None, cable_rest_length=None):
         """FEM equilibrium for (tau, c, p[, offset]), warm-started from the previous one.
 
         Newton starts from the previous equilibrium (or ``x0``). If it fails, the parameters are
@@ -261,21 +304,23 @@ class MaterialiseProblem:
         all of that fails.
         """
         tau = np.asarray(tau, dtype=float)
-        new = (tau, float(strain), float(pressure), None if offset is None else np.asarray(offset, float))
+        l0 = None if not len(self.cables) else (
+            self.cable_rest_length if cable_rest_length is None else self._cable_lengths(cable_rest_length))
+        new = (tau, float(strain), float(pressure), None if offset is None else np.asarray(offset, float), l0)
         fixed_positions = self.target[self.fixed]
 
         def attempt(params, start, stepping):
-            t, c, p, o = params
+            t, c, p, o, lc = params
             self.model.set_rest_vertices(self.rest_vertices(c, o))
             return self.model.solve(x0=start, fixed_positions=fixed_positions, tol=self.tol, maxiter=50 if stepping else 20,
-                                    load_stepping=stepping, raise_on_failure=True, **self.loads(t, p))
+                                    load_stepping=stepping, raise_on_failure=True, **self.loads(t, p, lc))
 
         res = None
         try:
             res = attempt(new, self._x if x0 is None else x0, False)
         except PneuformError:
             old = self._params if x0 is None else None
-            if old is not None and (old[3] is None) == (new[3] is None):
+            if old is not None and (old[3] is None) == (new[3] is None) and len(old) == len(new):
                 res = self._continuation(attempt, old, new)
                 if res is None:  # the path from a known equilibrium failed: a cold start will not do better
                     raise ConvergenceError("materialise: no equilibrium reached by parameter continuation")
@@ -326,7 +371,7 @@ class MaterialiseProblem:
 
     # -- objective ----------------------------------------------------------------------------
 
-    def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None, norm=2.0):
+    def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None, norm=2.0, cable_rest_length=None):
         """Objective of eq 18 and, with ``gradient``, its adjoint gradient.
 
         The data term is ``n M_P(d / h)^2`` with M_P the power mean of exponent P = ``norm`` of
@@ -350,14 +395,18 @@ class MaterialiseProblem:
             Newton start (default: the previous equilibrium).
         norm : float
             Exponent P >= 2 of the data term (see above).
+        cable_rest_length : array_like (m,), optional
+            Rest length of each cable (m); default ``self.cable_rest_length``.
 
         Returns
         -------
         Evaluation
-            With ``grad_rest`` (N, 3) = df / d offset when ``offset`` is given.
+            With ``grad_rest`` (N, 3) = df / d offset when ``offset`` is given, and with cables
+            ``grad_cable_rest_length`` (m,) = df / d l0 (1/m).
         """
         tau = np.asarray(tau, dtype=float)
-        res = self.equilibrium(tau, strain, pressure, offset=offset, x0=x0)
+        res = self.equilibrium(tau, strain, pressure, offset=offset, x0=x0, cable_rest_length=cable_rest_length)
+        l0 = self._params[4]
         X = self._x
         S, d = self.deviation(X)
         diff = X[: self.n] - S
@@ -372,7 +421,7 @@ class MaterialiseProblem:
         rhs = np.zeros_like(X)
         rhs[: self.n][self.measured] = (2.0 / self.h**2) * wdata[:, None] * diff[self.measured]
         lam = np.asarray(self.model.adjoint(rhs), dtype=float).ravel()
-        sens = self.model.sensitivities(X, **self.loads(tau, pressure))
+        sens = self.model.sensitivities(X, **self.loads(tau, pressure, l0))
         g_tau = -self.t0 * (self.P.T @ (sens["thickness"].T @ lam)) + 2.0 * self.smoothing * (self.L.T @ Lt)
         r = 1.0 / (1.0 + strain)
         g_strain = -float(lam @ (sens["rest_vertices"] @ self.d_rest_dr)) * (-(r**2))
@@ -381,4 +430,5 @@ class MaterialiseProblem:
         if offset is not None:
             g_rest = -(sens["rest_vertices"].T @ lam).reshape(-1, 3)
             g_rest = g_rest + 2.0 * self.rest_smoothing / self.h * (self.Lv.T @ Lo)
-        return Evaluation(f, np.asarray(g_tau).ravel(), g_strain, g_p, X, d, res, g_rest)
+        g_cable = -np.asarray(sens["cable_rest_length"].T @ lam).ravel() if len(self.cables) else None
+        return Evaluation(f, np.asarray(g_tau).ravel(), g_strain, g_p, X, d, res, g_rest, g_cable)

@@ -27,6 +27,9 @@ from ..materialise import MaterialiseProblem
 from ..materialise import cable_net
 from ..materialise import initial_materialisation
 from ..materialise import optimise
+from ..materialise.hybrid import membrane_share
+from ..materialise.hybrid import select_cables
+from ..materialise.hybrid import size_cables
 from ..scene import Scene
 from .continuation import exponents
 from .continuation import ladder
@@ -197,13 +200,33 @@ def material(scene):
     return m
 
 
+def hybrid_cables(fit, settings, mat):
+    """The cables of the hybrid materialisation (:mod:`compas_pneuform.materialise.hybrid`), or None."""
+    rows, kind = select_cables(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces,
+                               fixed=fit.fixed, keys=fit.keys, E=mat["E"],
+                               thickness_max=float(settings.bounds[1]) * mat["thickness"],
+                               strain_max=float(settings.strain_bounds[1]), edge_cables=settings.edge_cables,
+                               crease_cables=settings.crease_cables)
+    if not len(rows):
+        return None
+    return size_cables(rows, kind, vertices=fit.vertices, edges=fit.edges, forces=fit.forces,
+                       strain=float(settings.cable_strain), safety_factor=float(settings.cable_safety_factor))
+
+
 def materialise_stage(fit, settings, mat, say):
     """Initial materialisation (eqs 15-17), then the per-face optimisation (eq 18) and its
-    max-deviation (power mean) ladder; see :func:`compas_pneuform.pipeline.run`."""
+    max-deviation (power mean) ladder; see :func:`compas_pneuform.pipeline.run`.
+
+    With cables (hybrid materialisation) the membrane's initial thickness is sized without the
+    cable edges' forces (:func:`~compas_pneuform.materialise.hybrid.membrane_share`) and the
+    cables' rest lengths are optimised with the thicknesses."""
     t0 = time.perf_counter()
     scene, span_ = fit.scene, fit.span
     bounds = tuple(map(float, settings.bounds))
-    init = initial_materialisation(fit.forces, target_vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
+    cables = hybrid_cables(fit, settings, mat)
+    forces = fit.forces if cables is None else membrane_share(vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
+                                                                forces=fit.forces, rows=cables.edge_index)
+    init = initial_materialisation(forces, target_vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
                                    fixed=fit.fixed, E=mat["E"], thickness=mat["thickness"], bounds=bounds,
                                    percentile=settings.percentile, network_vertices=fit.fitted_vertices,
                                    strain_bounds=tuple(map(float, settings.strain_bounds)))
@@ -212,6 +235,8 @@ def materialise_stage(fit, settings, mat, say):
         thickness=mat["thickness"], area_load=scene.area_load, concrete=settings.concrete,
         membrane_density=scene.membrane_density, smoothing=settings.smoothing,
         rest_smoothing=settings.rest_smoothing, objective=settings.objective,
+        **({} if cables is None else {"cables": cables.edges, "cable_EA": cables.EA,
+                                      "cable_rest_length": cables.rest_lengths}),
     )
     ga = settings.method == "ga"
     free_rest = settings.rest == "free" and not ga
@@ -222,10 +247,14 @@ def materialise_stage(fit, settings, mat, say):
            "rest_limit": float(settings.rest_bound) * init.strain * problem.h,
            "pressure_bounds": pressure_bounds if scene.pressure else None,
            "bounds": bounds, "optimise_pressure": settings.optimise_pressure, "tol": settings.tol}
+    if cables is not None:  # the scale of each cable's rest-length variable: its working strain at the start
+        bkw["cable_strain"] = np.maximum(cables.forces / cables.EA, 1e-4)
     say.begin("initial")
     ev0 = problem.evaluate(init.relative_thickness, init.strain, scene.pressure, gradient=False)
     d0 = float(problem.surface_deviation(ev0.vertices).max())
-    say("materialise", "initial materialisation: r = {:.5f}, max deviation {:.4g} m".format(init.r, d0))
+    say("materialise", "initial materialisation: r = {:.5f}, max deviation {:.4g} m{}".format(
+        init.r, d0, "" if cables is None else ", {} cables ({} at free edges, {} at creases)".format(
+            len(cables.kind), cables.kind.count("edge"), cables.kind.count("crease"))))
     say.begin("materialise")
     opt = optimise(problem, thickness0=init.relative_thickness, strain0=init.strain, pressure0=scene.pressure,
                    method=settings.method, maxiter=settings.maxiter, free_rest=free_rest,
@@ -236,14 +265,14 @@ def materialise_stage(fit, settings, mat, say):
     def per_face(res, P):
         return optimise(problem, thickness0=res.relative_thickness, strain0=res.strain, pressure0=res.pressure,
                         maxiter=int(settings.norm_maxiter), free_rest=free_rest, offset0=res.rest_offset,
-                        norm=P, **bkw)
+                        norm=P, cable_rest0=res.cable_rest_length, **bkw)
 
     if float(settings.norm) != 2.0 and int(settings.norm_maxiter) > 0 and not ga:
         opt, norms = ladder([P for P in exponents(settings) if P > 2.0], per_face, opt, say, "materialise")
     else:
         norms = [2.0]
     return MaterialiseStage(problem=problem, init=init, initial_deviation=d0, sum_of_squares=opt_sq, result=opt,
-                            norms=norms, bounds=bkw, time_s=time.perf_counter() - t0)
+                            norms=norms, bounds=bkw, time_s=time.perf_counter() - t0, cables=cables)
 
 
 def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):

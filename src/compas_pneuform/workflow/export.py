@@ -11,6 +11,7 @@ from compas.datastructures import Mesh
 
 from .. import io
 from .. import plotting
+from . import report
 
 __all__ = ["fit_mesh", "simulate_mesh", "membrane_mesh", "pipeline_meshes", "write_pipeline", "write_stage"]
 
@@ -100,7 +101,11 @@ def pipeline_meshes(result):
 
 
 def write_vtu(path, problem, res, deviation_all):
-    """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point."""
+    """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point.
+
+    The cables of a hybrid materialisation are a second block of ``line`` cells with their force
+    (N), EA (N), rest length (m) and strain per cell (``cable_*``; NaN on the triangles, and the
+    triangles' fields NaN / -1 on the lines)."""
     tri = problem.tri
     cell_data = {
         "thickness": [res.relative_thickness[tri.face]],
@@ -109,7 +114,17 @@ def write_vtu(path, problem, res, deviation_all):
     }
     if res.labels is not None:
         cell_data["group"] = [res.labels[tri.face].astype(np.int64)]
-    m = meshio.Mesh(res.vertices, [("triangle", tri.triangles.astype(np.int64))],
+    cells = [("triangle", tri.triangles.astype(np.int64))]
+    if len(problem.cables) and res.cable_forces is not None:
+        m, T = len(problem.cables), len(tri.triangles)
+        cells.append(("line", problem.cables.astype(np.int64)))
+        for name, values in list(cell_data.items()):
+            fill = np.full(m, -1, dtype=np.int64) if values[0].dtype.kind == "i" else np.full(m, np.nan)
+            values.append(fill)
+        for name, values in (("cable_force", res.cable_forces), ("cable_EA", res.cable_EA),
+                             ("cable_rest_length", res.cable_rest_length), ("cable_strain", res.cable_strain)):
+            cell_data[name] = [np.full(T, np.nan), np.asarray(values, dtype=float)]
+    m = meshio.Mesh(res.vertices, cells,
                     point_data={"deviation": deviation_all, "displacement": res.vertices - res.rest_vertices},
                     cell_data=cell_data)
     folder = os.path.dirname(os.path.abspath(path))
@@ -132,13 +147,15 @@ def write_figures(result, path):
     bounds = tuple(map(float, result.settings.bounds))
     plotting.plot_forcedensities(path("fig_forcedensities.png"), vertices=fit.fitted_vertices, edges=fit.edges,
                                  forcedensities=fit.forcedensities, fixed=fit.fixed, reactions=fit.reactions)
+    cables = result.problem.cables if len(result.problem.cables) else None  # hybrid: drawn over the membrane
     plotting.plot_thickness(path("fig_thickness.png"), vertices=opt.vertices[:n], faces=faces,
-                            thickness=opt.relative_thickness, bounds=bounds)
+                            thickness=opt.relative_thickness, bounds=bounds, cables=cables, cable_forces=opt.cable_forces)
     plotting.plot_thickness(path("fig_grouped.png"), vertices=grp.vertices[:n], faces=faces,
                             thickness=grp.relative_thickness, bounds=bounds,
-                            title="Grouped thickness ({} materials)".format(len(grp.group_thickness)))
+                            title="Grouped thickness ({} materials)".format(len(grp.group_thickness)),
+                            cables=cables, cable_forces=grp.cable_forces)
     plotting.plot_deviation(path("fig_deviation.png"), vertices=grp.vertices[:n], faces=faces,
-                            deviation=grp.deviation, span=result.span)
+                            deviation=grp.deviation, span=result.span, cables=cables, cable_forces=grp.cable_forces)
     return {"fig_" + name: "fig_{}.png".format(name) for name in ("forcedensities", "thickness", "grouped", "deviation")}
 
 
@@ -158,17 +175,22 @@ def write_pipeline(result, outdir):
     files["vtu"] = "grouped.vtu"
     io.write_json_atomic(result.cables.to_data(result.fit.keys), path("cables.json"), inputs=inputs)
     files["cables"] = "cables.json"
+    records = report.hybrid_cable_records(result)
+    if records is not None:
+        io.write_json_atomic({"units": {"force": "N", "length": "m", "EA": "N", "diameter": "m"}, "cables": records},
+                             path("edge_cables.json"), inputs=inputs)
+        files["edge_cables"] = "edge_cables.json"
     files.update(write_figures(result, path))
-    report = result.to_report(files=files)
-    io.write_json_atomic(report, path("report.json"), inputs=inputs)
-    return report
+    data = result.to_report(files=files)
+    io.write_json_atomic(data, path("report.json"), inputs=inputs)
+    return data
 
 
 def write_stage(stage, output, report_path=None):
     """Write a fit or simulate stage: its mesh to ``output`` and, if given, its report to ``report_path``."""
     inputs = list(stage.scene.sources)
-    report = stage.to_report()
+    data = stage.to_report()
     io.write_json_atomic(stage.mesh, output, inputs=inputs)
     if report_path:
-        io.write_json_atomic(report, report_path, inputs=inputs + [output])
-    return report
+        io.write_json_atomic(data, report_path, inputs=inputs + [output])
+    return data

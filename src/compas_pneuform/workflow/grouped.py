@@ -9,11 +9,40 @@ from ..errors import PneuformError
 from ..materialise import group_thickness
 from ..materialise import optimise_grouped
 from ..materialise import split_collapsed
+from ..materialise.catalogue import CATALOGUE
+from ..materialise.catalogue import group_cords
+from ..materialise.catalogue import required_cord
+from ..materialise.catalogue import rest_length_for_force
 from .continuation import exponents
 from .continuation import ladder
 from .stages import GroupStage
 
-__all__ = ["group_stage"]
+__all__ = ["group_cables", "group_stage"]
+
+
+def group_cables(problem, opt, settings, bkw):
+    """The cables of the per-face result ``opt`` in ``settings.cable_sizes`` standard cords.
+
+    Each cable needs the thinnest cord that carries its force at ``opt`` (at least its fitted
+    force) within the working load and working strain; the required sizes are grouped into
+    ``cable_sizes`` cords (:func:`~compas_pneuform.materialise.catalogue.group_cords`). The
+    problem's EA becomes the cords', and each rest length is re-cut so that the cable carries the
+    same force at its current length (:func:`~compas_pneuform.materialise.catalogue.rest_length_for_force`):
+    the equilibrium of ``opt`` is the grouped stage's start. Returns the cord of each cable, or
+    None without cables; ``bkw`` gets the new scales of the rest-length variables.
+    """
+    if opt.cable_forces is None:
+        return None
+    F = np.asarray(opt.cable_forces, dtype=float)
+    length = opt.cable_rest_length * (1.0 + opt.cable_strain)
+    strain, sf = float(settings.cable_strain), float(settings.cable_safety_factor)
+    need = [required_cord(f, strain=strain, safety_factor=sf) for f in F]
+    cords = group_cords(need, length, int(settings.cable_sizes))
+    EA = np.array([CATALOGUE[i].EA for i in cords])
+    problem.set_cable_EA(EA)
+    problem.cable_rest_length = rest_length_for_force(length, F, EA)
+    bkw["cable_strain"] = np.maximum(F / EA, 1e-4)
+    return cords
 
 
 def grouped_optimisation(problem, labels, g0, strain0, pressure0, offset0, *, free_rest, gkw, say):
@@ -44,7 +73,8 @@ def grouped_optimisation(problem, labels, g0, strain0, pressure0, offset0, *, fr
     if free_rest:
         try:
             freed = optimise_grouped(problem, labels, group_thickness0=scaled.group_thickness, strain0=scaled.strain,
-                                     pressure0=scaled.pressure, free_rest=True, **gkw)
+                                     pressure0=scaled.pressure, free_rest=True,
+                                     **dict(gkw, cable_rest0=scaled.cable_rest_length))
             best = freed if freed.max_deviation < scaled.max_deviation else scaled
         except PneuformError:
             pass
@@ -68,20 +98,24 @@ def group_stage(mstage, k, settings, say):
     norm = float(settings.norm)
     steps = exponents(settings)
     grouping = group_thickness(opt.relative_thickness, k, weights=problem.area)
+    bkw = dict(mstage.bounds)
+    cords = group_cables(problem, opt, settings, bkw)
     try:
         before = problem.evaluate(grouping.centres[grouping.labels], opt.strain, opt.pressure, offset=opt.rest_offset,
                                   gradient=False)
         d_before = float(problem.surface_deviation(before.vertices).max())
     except PneuformError:  # the grouped membrane at the ungrouped r, p has no equilibrium
         d_before = None
-    gkw = dict(maxiter=settings.grouped_maxiter, norm=norm, **mstage.bounds)
+    gkw = dict(maxiter=settings.grouped_maxiter, norm=norm, **bkw)
 
     def grouped(res, P):
         if res is None:
             args = (grouping.labels, grouping.centres, opt.strain, opt.pressure, opt.rest_offset, free_rest)
+            l0 = problem.cable_rest_length if cords is not None else None
         else:
             args = (res.labels, res.group_thickness, res.strain, res.pressure, res.rest_offset, res.rest_offset is not None)
-        return grouped_optimisation(problem, *args[:5], free_rest=args[5], gkw=dict(gkw, norm=P), say=say)
+            l0 = res.cable_rest_length
+        return grouped_optimisation(problem, *args[:5], free_rest=args[5], gkw=dict(gkw, norm=P, cable_rest0=l0), say=say)
 
     name = "grouped ({} materials)".format(len(grouping.centres))
     try:
@@ -106,7 +140,8 @@ def group_stage(mstage, k, settings, say):
     if repair is not None:
         try:
             cand = grouped_optimisation(problem, repair[0], repair[1], grp.strain, grp.pressure, grp.rest_offset,
-                                        free_rest=grp.rest_offset is not None, gkw=gkw, say=say)
+                                        free_rest=grp.rest_offset is not None,
+                                        gkw=dict(gkw, cable_rest0=grp.cable_rest_length), say=say)
         except PneuformError:
             cand = None
         split = {"group_thickness_before": [float(x) for x in grp.group_thickness],
@@ -119,4 +154,5 @@ def group_stage(mstage, k, settings, say):
             "kept" if split["accepted"] else "rejected"))
         if split["accepted"]:
             grp = cand
-    return GroupStage(result=grp, deviation_before=d_before, split=split, norms=norms, time_s=time.perf_counter() - t0)
+    return GroupStage(result=grp, deviation_before=d_before, split=split, norms=norms, time_s=time.perf_counter() - t0,
+                      cords=cords)

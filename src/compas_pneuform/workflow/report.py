@@ -6,10 +6,11 @@ Every deviation is the distance to the target surface of
 
 import numpy as np
 
+from ..materialise.catalogue import CATALOGUE
 from ..discrete.arrays import SPAN_DEFINITION
 from ..discrete.triangulation import SCHEME
 
-__all__ = ["fit_report", "simulate_report", "pipeline_report"]
+__all__ = ["fit_report", "simulate_report", "pipeline_report", "hybrid_cables_report", "hybrid_cable_records"]
 
 FIXED_EDGES_NOTE = "edges between two supports do not change the equilibrium: not optimised, q kept at its start value"
 SURFACE = "target, {} triangulation".format(SCHEME)
@@ -144,6 +145,69 @@ def fem_section(res, span):
     }
 
 
+def hybrid_cable_records(result):
+    """One record per cable of the grouped hybrid materialisation (``edge_cables.json``), or None.
+
+    ``vertices`` the two vertex keys, ``kind`` (edge / crease / given), ``size`` the cord's name,
+    ``diameter`` m, ``EA`` N, ``rest_length`` m (to cut), ``length`` m (at equilibrium),
+    ``force`` N, ``fitted_force`` N, ``strain`` (l - l0) / l0, ``working_load`` N and
+    ``utilisation`` force / working load (``overloaded`` when above 1).
+    """
+    sel, grp, cords = result.materialise.cables, result.grouped.result, result.grouped.cords
+    if sel is None or cords is None:
+        return None
+    keys, sf = result.fit.keys, float(result.settings.cable_safety_factor)
+    out = []
+    for j, (u, v) in enumerate(sel.edges):
+        cord = CATALOGUE[int(cords[j])]
+        F, l0, e = float(grp.cable_forces[j]), float(grp.cable_rest_length[j]), float(grp.cable_strain[j])
+        wl = cord.working_load(sf)
+        out.append({"vertices": [keys[int(u)], keys[int(v)]], "kind": sel.kind[j], "size": cord.name,
+                    "diameter": cord.diameter, "EA": float(grp.cable_EA[j]), "rest_length": l0, "length": l0 * (1.0 + e),
+                    "force": F, "fitted_force": float(sel.forces[j]), "strain": e, "working_load": wl,
+                    "utilisation": F / wl, "overloaded": bool(F > wl)})
+    return out
+
+
+def hybrid_cables_report(result):
+    """The ``cables.hybrid`` section of ``report.json``: the cables of the grouped membrane + cables.
+
+    ``count``, ``edge`` / ``crease`` / ``given`` counts, ``sizes`` (one record per standard cord:
+    name, diameter m, EA N, breaking load N, working load N, count, length m), ``total_length`` m
+    (rest lengths), ``max_force`` N, ``max_strain``, ``utilisation_max`` (force / working load),
+    ``overloaded`` (indices of the cables above their working load), ``safety_factor``,
+    ``edge_force_ratio_max`` (max over free-edge cables of |FEM force / fitted force - 1|), the
+    ``catalogue`` and ``file`` (per-cable records). None without cables.
+    """
+    records = hybrid_cable_records(result)
+    if records is None:
+        return None
+    cords = result.grouped.cords
+    sizes = []
+    for i in sorted(set(int(c) for c in cords)):
+        cord = CATALOGUE[i]
+        mine = [r for r, c in zip(records, cords) if int(c) == i]
+        sizes.append({"size": cord.name, "diameter": cord.diameter, "EA": cord.EA, "breaking_load": cord.breaking_load,
+                      "working_load": cord.working_load(result.settings.cable_safety_factor), "count": len(mine),
+                      "length": float(sum(r["rest_length"] for r in mine))})
+    edge = [r for r in records if r["kind"] == "edge" and r["fitted_force"] > 0]
+    return {
+        "count": len(records),
+        "edge": sum(r["kind"] == "edge" for r in records),
+        "crease": sum(r["kind"] == "crease" for r in records),
+        "given": sum(r["kind"] == "given" for r in records),
+        "sizes": sizes,
+        "total_length": float(sum(r["rest_length"] for r in records)),
+        "max_force": float(max(r["force"] for r in records)),
+        "max_strain": float(max(r["strain"] for r in records)),
+        "utilisation_max": float(max(r["utilisation"] for r in records)),
+        "overloaded": [j for j, r in enumerate(records) if r["overloaded"]],
+        "safety_factor": float(result.settings.cable_safety_factor),
+        "edge_force_ratio_max": float(max(abs(r["force"] / r["fitted_force"] - 1.0) for r in edge)) if edge else None,
+        "catalogue": "steel wire rope 6x36WS-IWRC 1770 (EN 12385-4), see compas_pneuform.materialise.catalogue",
+    }
+
+
 def pipeline_report(result, files=None):
     """The report of ``pneuform run`` (``report.json``); see :func:`compas_pneuform.pipeline.run`."""
     span, problem, mat = result.span, result.problem, result.material
@@ -180,7 +244,7 @@ def pipeline_report(result, files=None):
         "grouped": grouped,
         "cables": {"EA": float(result.settings.cable_EA), "count": len(result.fit.edges),
                    "total_rest_length": float(cables.rest_lengths.sum()),
-                   "strain_max": float(cables.strain.max())},
+                   "strain_max": float(cables.strain.max()), "hybrid": hybrid_cables_report(result)},
         "material": {"E": float(mat["E"]), "nu": float(mat["nu"]), "thickness": float(mat["thickness"]),
                      "Et": float(mat["E"] * mat["thickness"])},
         "effects": result.scene.effect_types,

@@ -44,6 +44,7 @@ class Settings:
     """Base of the setting sections; ``section`` is the scene key under ``settings``."""
 
     section = ""
+    flag_or_list = ()
 
     @classmethod
     def from_scene(cls, scene, overrides=None):
@@ -54,7 +55,9 @@ class Settings:
             if key not in known:
                 raise SceneError("settings.{}.{}: unknown setting (known: {})".format(
                     cls.section, key, ", ".join(sorted(known))))
-            check_value("settings.{}.{}".format(cls.section, key), value, known[key])
+            # a flag that may also be a list (of vertex-key polylines) is checked by validate()
+            flexible = key in cls.flag_or_list and isinstance(value, (list, tuple))
+            check_value("settings.{}.{}".format(cls.section, key), value, None if flexible else known[key])
         settings = cls(**given)
         settings.validate()
         return settings
@@ -106,10 +109,20 @@ class MaterialiseSettings(Settings):
 
     ``bounds`` relative thickness; ``pressure_bounds`` relative to the scene's pressure;
     ``strain_bounds`` of c = 1/r - 1; ``deviation_tol`` a fraction of the span; ``rest_bound`` a
-    multiple of (initial strain x mean edge length); ``cable_EA`` N.
+    multiple of (initial strain x mean edge length); ``cable_EA`` N (of the cable-net alternative).
+
+    Hybrid materialisation (membrane + cables, :mod:`compas_pneuform.materialise.hybrid`):
+    ``edge_cables`` (true: every free boundary edge is a cable) and ``crease_cables`` (true: every
+    edge whose fitted force exceeds what the thickest membrane carries over its tributary width at
+    the upper strain bound), each either a flag or a list of polylines of vertex keys of the target
+    (each consecutive pair an edge that becomes a cable; ``[]`` none); ``cable_sizes`` the number
+    of standard cord sizes of the grouped stage; ``cable_strain`` the working strain at which a
+    cable's initial cord carries its fitted force; ``cable_safety_factor`` the working load of a
+    cord as its minimum breaking force / this factor (:mod:`compas_pneuform.materialise.catalogue`).
     """
 
     section = "materialise"
+    flag_or_list = ("edge_cables", "crease_cables")
     bounds: tuple = (0.12, 1.2)
     smoothing: float = 1e-3
     rest: str = "free"
@@ -132,8 +145,26 @@ class MaterialiseSettings(Settings):
     cable_EA: float = 1.0e6
     tol: float = 1e-9
     deviation_tol: float = 2e-4
+    edge_cables: object = True
+    crease_cables: object = True
+    cable_sizes: int = 3
+    cable_strain: float = 0.005
+    cable_safety_factor: float = 2.5
 
     def validate(self):
+        for key in self.flag_or_list:
+            value = getattr(self, key)
+            if not isinstance(value, (bool, list, tuple)):
+                raise SceneError("settings.materialise.{}: expected true, false or a list of polylines of vertex keys, "
+                                 "got {!r}".format(key, value))
+        if self.cable_sizes < 1:
+            raise SceneError("settings.materialise.cable_sizes: expected at least 1, got {}".format(self.cable_sizes))
+        if not 0 < self.cable_strain < 0.1:
+            raise SceneError("settings.materialise.cable_strain: expected a working strain in (0, 0.1), got {}".format(
+                self.cable_strain))
+        if not self.cable_safety_factor >= 1:
+            raise SceneError("settings.materialise.cable_safety_factor: expected at least 1, got {}".format(
+                self.cable_safety_factor))
         lo, hi = self.bounds
         if not 0 < lo < hi:
             raise SceneError("settings.materialise.bounds: expected 0 < lower < upper, got {}".format(self.bounds))

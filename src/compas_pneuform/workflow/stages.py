@@ -119,7 +119,9 @@ class MaterialiseStage:
     :class:`~compas_pneuform.materialise.InitialMaterialisation`, ``initial_deviation`` (m, max of
     the initial design), ``sum_of_squares`` and ``result`` (the eq-18 stage and the last per-face
     stage, :class:`~compas_pneuform.materialise.MaterialiseResult`), ``norms`` (exponents kept),
-    ``bounds`` (keyword bounds shared by every stage), ``time_s``.
+    ``bounds`` (keyword bounds shared by every stage), ``time_s``, ``cables`` the cables of a
+    hybrid materialisation (:class:`~compas_pneuform.materialise.hybrid.CableSelection`: fitted
+    forces, initial cords and rest lengths) or None.
     """
 
     problem: Any
@@ -130,6 +132,7 @@ class MaterialiseStage:
     norms: list
     bounds: dict
     time_s: float
+    cables: Any = None
 
 
 @dataclass
@@ -138,7 +141,9 @@ class GroupStage:
 
     ``result`` (:class:`~compas_pneuform.materialise.MaterialiseResult` with labels),
     ``deviation_before`` (m, the grouped membrane at the ungrouped r and p; None without
-    equilibrium), ``split`` (None or the record of a re-split of collapsed groups), ``norms``, ``time_s``.
+    equilibrium), ``split`` (None or the record of a re-split of collapsed groups), ``norms``, ``time_s``,
+    ``cords`` the catalogue index of each cable's standard cord
+    (:data:`~compas_pneuform.materialise.catalogue.CATALOGUE`; None without cables).
     """
 
     result: Any
@@ -146,6 +151,7 @@ class GroupStage:
     split: Any
     norms: list
     time_s: float
+    cords: Any = None
 
 
 @dataclass

@@ -1,0 +1,197 @@
+"""Which edges of the fitted network become cables in a hybrid (membrane + cables) materialisation,
+and their initial sizes and rest lengths. SI units (m, N, Pa).
+
+Two rules (``settings.materialise``):
+
+* ``edge_cables`` (default true): every *free boundary edge* (an edge on the rim of the target,
+  i.e. of one loaded face only, that does not join two supports) becomes a cable, as the free
+  edge of every membrane roof. A pressurised membrane's free edge takes the force of a cable,
+  which no membrane strip within the thickness bounds can carry.
+* ``crease_cables`` (default true): every edge whose fitted force F exceeds what the thickest
+  allowed membrane carries over the edge's tributary width at the strain bound,
+  ``F > E (upper bound x t0) c_max w``, with ``w`` = (area of the faces beside the edge) / (2 l)
+  (the width of :func:`~compas_pneuform.materialise.initial.membrane_forces`) and ``c_max`` the
+  upper bound of ``settings.materialise.strain_bounds``.
+
+Either setting may instead be a list of polylines of vertex keys of the target, e.g.
+``[[0, 1, 2, 3], [7, 8]]``: each consecutive pair of keys is an edge of the target that becomes
+a cable (a pair of keys is a polyline of one edge); ``[]`` or false selects none.
+
+Each cable's initial cord is the thinnest of :data:`~compas_pneuform.materialise.catalogue.CATALOGUE`
+that carries the fitted force within its working load and at a working strain
+(``cable_strain``); its initial rest length is the one at which the cable of that EA carries the
+fitted force at its target length (:func:`~compas_pneuform.materialise.catalogue.rest_length_for_force`).
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..discrete.triangulation import face_areas, face_edges
+from ..errors import SceneError
+from .catalogue import CATALOGUE, required_cord, rest_length_for_force
+
+__all__ = ["CableSelection", "membrane_share", "select_cables", "size_cables"]
+
+
+class CableSelection(NamedTuple):
+    """The cables of a hybrid materialisation.
+
+    Attributes
+    ----------
+    edges : ndarray of int (m, 2)
+        Vertex index pairs of the cables (rows of the fitted network's edges).
+    edge_index : ndarray of int (m,)
+        Row of each cable in the fitted network's edges.
+    kind : list of str
+        ``"edge"`` (free boundary), ``"crease"`` (force above the membrane's capacity) or ``"given"``.
+    forces : ndarray (m,)
+        Fitted force of each cable (N).
+    lengths : ndarray (m,)
+        Length of each cable on the target (m).
+    cord : ndarray of int (m,)
+        Catalogue index of each cable's cord.
+    EA : ndarray (m,)
+        Axial stiffness (N).
+    rest_lengths : ndarray (m,)
+        Rest length at which the cable carries its fitted force on the target (m).
+    """
+
+    edges: np.ndarray
+    edge_index: np.ndarray
+    kind: list
+    forces: np.ndarray
+    lengths: np.ndarray
+    cord: np.ndarray
+    EA: np.ndarray
+    rest_lengths: np.ndarray
+
+
+def tributary_widths(vertices, faces, edges):
+    """Width carried by each edge (m): (area of its adjacent faces) / (2 l)."""
+    fe, eid, owner = face_edges([list(f) for f in faces])
+    area = face_areas(vertices, faces)
+    width_of = {}
+    l = np.linalg.norm(vertices[fe[:, 1]] - vertices[fe[:, 0]], axis=1)
+    trib = np.bincount(eid, weights=area[owner], minlength=len(fe)) / (2.0 * l)
+    for (a, b), w in zip(fe, trib):
+        width_of[(int(a), int(b))] = float(w)
+    return np.array([width_of.get((min(u, v), max(u, v)), 0.0) for u, v in np.asarray(edges, int)])
+
+
+def free_boundary_edges(faces, edges, fixed):
+    """Mask of the edges on the rim of the loaded faces that do not join two supports."""
+    fe, eid, _ = face_edges([list(f) for f in faces])
+    count = np.bincount(eid, minlength=len(fe))
+    rim = {(int(a), int(b)) for (a, b), c in zip(fe, count) if c == 1}
+    fixed = set(int(i) for i in np.asarray(fixed).ravel())
+    return np.array([(min(u, v), max(u, v)) in rim and not (u in fixed and v in fixed) for u, v in np.asarray(edges, int)],
+                    dtype=bool)
+
+
+def given_edges(value, name, edges, keys):
+    """Mask of the edges named by polylines of vertex keys (see the module docstring)."""
+    index = {key: i for i, key in enumerate(keys)}
+    row = {(min(int(u), int(v)), max(int(u), int(v))): j for j, (u, v) in enumerate(np.asarray(edges, int))}
+    mask = np.zeros(len(edges), dtype=bool)
+    if not isinstance(value, (list, tuple)):
+        raise SceneError("{}: expected true, false or a list of polylines of vertex keys, got {!r}".format(name, value))
+    for line in value:
+        if not isinstance(line, (list, tuple)) or len(line) < 2:
+            raise SceneError("{}: each polyline must list at least two vertex keys, got {!r}".format(name, line))
+        for a, b in zip(line[:-1], line[1:]):
+            for k in (a, b):
+                if k not in index:
+                    raise SceneError("{}: vertex key {!r} is not a vertex of the target".format(name, k))
+            e = (min(index[a], index[b]), max(index[a], index[b]))
+            if e not in row:
+                raise SceneError("{}: vertices {!r} and {!r} are not joined by an edge of the target".format(name, a, b))
+            mask[row[e]] = True
+    return mask
+
+
+def select_cables(*, vertices, faces, edges, forces, fixed, keys, E, thickness_max, strain_max, edge_cables=True,
+                  crease_cables=True):
+    """Edges of the fitted network that become cables (see the module docstring).
+
+    Parameters
+    ----------
+    vertices : array_like (n, 3)
+        Target vertices (m).
+    faces : list of lists of int
+    edges : array_like of int (m, 2)
+    forces : array_like (m,)
+        Fitted edge forces (N).
+    fixed : array_like of int
+        Supported vertices.
+    keys : list
+        Vertex key of each row of ``vertices`` (for the lists of keys).
+    E : float
+        Young's modulus of the membrane (Pa).
+    thickness_max : float
+        Thickest allowed membrane (m): upper thickness bound x t0.
+    strain_max : float
+        Upper bound of the membrane strain c.
+    edge_cables, crease_cables : bool or list of lists of keys
+
+    Returns
+    -------
+    (ndarray of int, list of str)
+        Rows of ``edges`` that become cables, and the kind of each.
+    """
+    V = np.asarray(vertices, dtype=float)
+    F = np.asarray(forces, dtype=float).ravel()
+    kinds = {}
+    if isinstance(edge_cables, bool):
+        edge = free_boundary_edges(faces, edges, fixed) if edge_cables else np.zeros(len(F), bool)
+    else:
+        edge = given_edges(edge_cables, "settings.materialise.edge_cables", edges, keys)
+    if isinstance(crease_cables, bool):
+        capacity = float(E) * float(thickness_max) * float(strain_max) * tributary_widths(V, faces, edges)
+        crease = (F > capacity) if crease_cables else np.zeros(len(F), bool)
+    else:
+        crease = given_edges(crease_cables, "settings.materialise.crease_cables", edges, keys)
+    for j in np.flatnonzero(crease):
+        kinds[int(j)] = "crease" if isinstance(crease_cables, bool) else "given"
+    for j in np.flatnonzero(edge):
+        kinds[int(j)] = "edge" if isinstance(edge_cables, bool) else "given"
+    rows = np.array(sorted(kinds), dtype=int)
+    return rows, [kinds[int(j)] for j in rows]
+
+
+def size_cables(rows, kind, *, vertices, edges, forces, strain=0.005, safety_factor=2.5, catalogue=CATALOGUE):
+    """The initial cords and rest lengths of the selected cables (see the module docstring).
+
+    A cable with no fitted tension takes the thinnest cord and the rest length of its target length.
+
+    Returns
+    -------
+    CableSelection
+    """
+    V = np.asarray(vertices, dtype=float)
+    E = np.asarray(edges, dtype=int)[rows].reshape(-1, 2)
+    F = np.maximum(np.asarray(forces, dtype=float).ravel()[rows], 0.0)
+    L = np.linalg.norm(V[E[:, 1]] - V[E[:, 0]], axis=1)
+    cord = np.array([required_cord(f, strain=strain, safety_factor=safety_factor, catalogue=catalogue) for f in F],
+                    dtype=int)
+    EA = np.array([catalogue[i].EA for i in cord])
+    l0 = rest_length_for_force(L, F, EA) if len(F) else np.zeros(0)
+    return CableSelection(E, np.asarray(rows, int), list(kind), F, L, cord, EA, l0)
+
+
+def membrane_share(*, vertices, faces, edges, forces, rows):
+    """Edge forces for the membrane's initial thickness (eqs 15-17) when ``rows`` are cables (N).
+
+    A cable carries its edge's fitted force, so the membrane beside it is sized as the rest of the
+    membrane: each cable edge takes the median membrane force per width of the other edges
+    (F / w, w the tributary width) times its own width.
+    """
+    F = np.asarray(forces, dtype=float).copy()
+    if not len(rows):
+        return F
+    w = tributary_widths(np.asarray(vertices, dtype=float), faces, edges)
+    other = np.ones(len(F), dtype=bool)
+    other[rows] = False
+    n = F[other & (w > 0)] / w[other & (w > 0)]
+    F[rows] = float(np.median(n[n > 0])) * w[rows]
+    return F
