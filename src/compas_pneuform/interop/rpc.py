@@ -26,10 +26,8 @@ Examples
 2
 """
 
-import contextlib
 import os
 import sys
-import tempfile
 
 from compas_pneuform.interop import jobs
 # the server's process management, importable from here as before

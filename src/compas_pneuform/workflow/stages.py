@@ -125,7 +125,10 @@ class MaterialiseStage:
     the initial design), ``sum_of_squares`` and ``result`` (the eq-18 stage and the last per-face
     stage, :class:`~compas_pneuform.materialise.MaterialiseResult`), ``norms`` (exponents kept),
     ``bounds`` (keyword bounds shared by every stage), ``time_s``, ``repair`` (None, or how the
-    start was repaired when the initial design had no equilibrium: :mod:`~compas_pneuform.workflow.deadends`).
+    start was repaired when the initial design had no equilibrium:
+    :mod:`~compas_pneuform.workflow.deadends`), ``cables`` the cables of a hybrid materialisation
+    (:class:`~compas_pneuform.materialise.hybrid.CableSelection`: fitted forces, initial cords and
+    rest lengths) or None.
     """
 
     problem: Any
@@ -137,6 +140,7 @@ class MaterialiseStage:
     bounds: dict
     time_s: float
     repair: Any = None
+    cables: Any = None
 
 
 @dataclass
@@ -145,7 +149,9 @@ class GroupStage:
 
     ``result`` (:class:`~compas_pneuform.materialise.MaterialiseResult` with labels),
     ``deviation_before`` (m, the grouped membrane at the ungrouped r and p; None without
-    equilibrium), ``split`` (None or the record of a re-split of collapsed groups), ``norms``, ``time_s``.
+    equilibrium), ``split`` (None or the record of a re-split of collapsed groups), ``norms``, ``time_s``,
+    ``cords`` the catalogue index of each cable's standard cord
+    (:data:`~compas_pneuform.materialise.catalogue.CATALOGUE`; None without cables).
     """
 
     result: Any
@@ -153,6 +159,7 @@ class GroupStage:
     split: Any
     norms: list
     time_s: float
+    cords: Any = None
 
 
 @dataclass
