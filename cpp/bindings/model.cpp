@@ -188,6 +188,17 @@ void bind_model(py::module_& m) {
         check_rows(x, M.num_vertices(), "x");
         return M.principal_stress(flat(x));
       })
+      .def(
+          "taut_penalty",
+          [](const Model& M, const RowMatX3d& x, double pretension, double delta) {
+            check_rows(x, M.num_vertices(), "x");
+            require(std::isfinite(pretension) && pretension >= 0.0, "pretension must be finite and >= 0 (Pa)");
+            require(std::isfinite(delta) && delta > 0.0, "delta must be finite and positive");
+            Eigen::VectorXd gx, grest;
+            const double phi = M.taut_penalty(flat(x), pretension, delta, gx, grest);
+            return py::make_tuple(phi, unflat(gx), unflat(grest));
+          },
+          py::arg("x"), py::arg("pretension"), py::arg("delta") = 1e-6)
       .def("tension_state", [](const Model& M, const RowMatX3d& x) {
         check_rows(x, M.num_vertices(), "x");
         Eigen::VectorXi state;

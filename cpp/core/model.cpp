@@ -561,3 +561,72 @@ void Model::cable_floor(const double* X, const Loads& L, Eigen::VectorXd& fl) co
 }
 
 }  // namespace pneuform
+
+namespace pneuform {
+
+double Model::taut_penalty(const Eigen::VectorXd& x, double s0, double delta, Eigen::VectorXd& gx,
+                           Eigen::VectorXd& grest) const {
+  if (x.size() != 3 * nv_) throw std::invalid_argument("taut_penalty: x must have 3n entries");
+  gx = Eigen::VectorXd::Zero(3 * nv_);
+  Eigen::VectorXd dN = Eigen::VectorXd::Zero(3 * nv_), dD = Eigen::VectorXd::Zero(3 * nv_);
+  const double inv_e2 = 1.0 / (E_ * E_);
+  double N = 0.0, D = 0.0;
+  double xe[3][3];
+  Dual X[3][3], xd[3][3];
+  auto metric_of = [](const Dual x[3][3], Dual& g11, Dual& g12, Dual& g22) {
+    Dual e1[3], e2[3];
+    for (int k = 0; k < 3; ++k) {
+      e1[k] = x[1][k] - x[0][k];
+      e2[k] = x[2][k] - x[0][k];
+    }
+    g11 = e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2];
+    g12 = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2];
+    g22 = e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2];
+  };
+  for (int e = 0; e < nf_; ++e) {
+    gather(e, x.data(), xe);
+    for (int a = 0; a < 3; ++a)
+      for (int k = 0; k < 3; ++k) xd[a][k] = Dual(xe[a][k]);
+    Dual g11, g12, g22;
+    metric_of(xd, g11, g12, g22);
+    const RestMetric<double>& m0 = metric_[e];
+    const RestMetric<Dual> md{m0.G11, m0.G12, m0.G22, m0.a11, m0.a12, m0.a22, m0.A0};
+    const double S2 = svk_minor_stress(md, g11, g12, g22, c_, nu_, delta).v;
+    const double short_ = s0 - S2;  // shortfall of the minor stress below the pretension (Pa)
+    const bool active = short_ > 0.0;
+    const double phi = active ? short_ * short_ * inv_e2 : 0.0;
+    N += m0.A0 * phi;
+    D += m0.A0;
+    // rest positions: A_e and (active) S2 through the rest metric
+    for (int c = 0; c < 9; ++c) {
+      for (int a = 0; a < 3; ++a)
+        for (int k = 0; k < 3; ++k) X[a][k] = Dual(xrest_(tri_(e, a), k), (3 * a + k == c) ? 1.0 : 0.0);
+      RestMetric<Dual> m = rest_metric<Dual>(X);
+      const int col = 3 * tri_(e, c / 3) + c % 3;
+      dD[col] += m.A0.d;
+      if (!active) continue;
+      const double dS2 = svk_minor_stress(m, g11, g12, g22, c_, nu_, delta).d;
+      dN[col] += m.A0.d * phi + m0.A0 * (-2.0 * short_ * inv_e2 * dS2);
+    }
+    if (!active) continue;
+    // current positions: S2 through the current metric
+    for (int c = 0; c < 9; ++c) {
+      for (int a = 0; a < 3; ++a)
+        for (int k = 0; k < 3; ++k) xd[a][k] = Dual(xe[a][k], (3 * a + k == c) ? 1.0 : 0.0);
+      Dual h11, h12, h22;
+      metric_of(xd, h11, h12, h22);
+      const double dS2 = svk_minor_stress(md, h11, h12, h22, c_, nu_, delta).d;
+      gx[3 * tri_(e, c / 3) + c % 3] += m0.A0 * (-2.0 * short_ * inv_e2 * dS2);
+    }
+  }
+  if (!(D > 0.0)) {
+    grest = Eigen::VectorXd::Zero(3 * nv_);
+    return 0.0;
+  }
+  const double Phi = N / D;
+  gx /= D;
+  grest = (dN - Phi * dD) / D;
+  return Phi;
+}
+
+}  // namespace pneuform

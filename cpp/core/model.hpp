@@ -85,6 +85,16 @@ class Model {
   // 0 taut, 1 wrinkled, 2 slack; dir (f,3): unit tension direction (current configuration) of
   // the wrinkled faces, zero otherwise.
   void tension_state(const Eigen::VectorXd& x, Eigen::VectorXi& state, RowMatX3d& dir) const;
+  // Taut penalty (materialisations that stay taut): Phi = sum_e A_e phi_e / sum_e A_e with A_e the
+  // rest areas and phi_e = (max(0, s0 - S2_e) / E)^2, S2_e the minor principal PK2 stress of the
+  // plain SVK law (svk_minor_stress, smoothed by delta) whatever the wrinkling flag: the area mean
+  // of the squared shortfall of the minor stress below the pretension s0 (Pa), relative to E.
+  // Returns Phi and its exact partial derivatives w.r.t. the current positions (gx, 3n) and the rest
+  // positions (grest, 3n) by forward-mode duals. Phi does not depend on the thickness or the
+  // pressure directly (the stress of a face is independent of its thickness; the pressure acts
+  // only through x): those partials are zero.
+  double taut_penalty(const Eigen::VectorXd& x, double s0, double delta, Eigen::VectorXd& gx,
+                      Eigen::VectorXd& grest) const;
   // Cables: d(residual)/d(EA) and d(residual)/d(l0) as triplets (3n x m); axial forces (m) N >= 0;
   // state per cable: 0 taut, 1 in the smoothed transition band, 2 slack (no longer than l0).
   Triplets sens_cable_EA(const Eigen::VectorXd& x, const Loads& L) const;
@@ -160,6 +170,8 @@ class Model {
   Eigen::VectorXd gmres(const Eigen::VectorXd& b, bool transpose, bool& converged) const;
   // last converged state, for adjoint solves
   bool have_state_ = false, state_factored_ = false;
+  double adjoint_mu_ = 0.0;      // regularisation of the adjoint's factor (refined against kstate_)
+  std::vector<double> kstate_;   // exact free tangent values at the converged state (adjoint)
   Eigen::VectorXd xstate_;
   Loads lstate_;
 };

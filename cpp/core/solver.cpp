@@ -389,9 +389,12 @@ Eigen::VectorXd Model::adjoint(const Eigen::VectorXd& rhs) {
     int nontaut = 0;
     evaluate(xstate_, lstate_, 1.0, r, scale, eabs, true, &nontaut);
     SolveStats st;
-    // with wrinkled or slack faces the exact tangent is singular along the free wrinkles: the
-    // adjoint uses the regularised tangent the solver converged with (K + kMuWrinkle E R)
+    // with wrinkled or slack faces the exact tangent may be singular along the free wrinkles: the
+    // adjoint is factorised with the regularised tangent the solver converged with
+    // (K + kMuWrinkle E R) and the solution refined against the exact K^T below
     const double mu = nontaut > 0 ? kMuWrinkle : 0.0;
+    adjoint_mu_ = mu;
+    kstate_ = kvals_;
     if (!factorize(mu, lstate_.conservative(), st)) {
       // symmetric but not positive definite (a converged state may be unstable): LU still
       // solves a nonsingular system
@@ -404,6 +407,29 @@ Eigen::VectorXd Model::adjoint(const Eigen::VectorXd& rhs) {
   for (int i = 0; i < 3 * nv_; ++i)
     if (fid_[i] >= 0) b[fid_[i]] = rhs[i];
   Eigen::VectorXd y = solve_free(b, true);
+  if (adjoint_mu_ > 0.0) {
+    // iterative refinement: y += M^-T (b - K^T y), M the regularised factor, K the exact tangent,
+    // so that the adjoint (and the gradients) are those of the exact tangent; the contraction is
+    // of the order of kMuWrinkle E / stiffness. Stops when the correction reaches round-off or
+    // stops shrinking (K singular along a free wrinkle: the regularised solution is kept).
+    const int* outer = K_.outerIndexPtr();
+    const int* inner = K_.innerIndexPtr();
+    double last = std::numeric_limits<double>::infinity();
+    for (int it = 0; it < 30; ++it) {
+      Eigen::VectorXd res = b;
+      for (int j = 0; j < nfree_; ++j) {
+        double s = 0.0;
+        for (int q = outer[j]; q < outer[j + 1]; ++q) s += kstate_[q] * y[inner[q]];
+        res[j] -= s;
+      }
+      Eigen::VectorXd dy = solve_free(res, true);
+      const double n = dy.lpNorm<Eigen::Infinity>();
+      if (!(n < 0.5 * last)) break;
+      y += dy;
+      last = n;
+      if (n <= 1e-15 * y.lpNorm<Eigen::Infinity>()) break;
+    }
+  }
   Eigen::VectorXd out = Eigen::VectorXd::Zero(3 * nv_);
   for (int i = 0; i < 3 * nv_; ++i)
     if (fid_[i] >= 0) out[i] = y[fid_[i]];

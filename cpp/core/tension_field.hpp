@@ -154,3 +154,27 @@ void relaxed_principal(const RestMetric<double>& m, const double x[3][3], double
                        int* state, double dir[3]);
 
 }  // namespace pneuform
+
+namespace pneuform {
+
+// Minor principal 2nd Piola-Kirchhoff stress of the plain SVK law, S2 = c (E2 + nu E1) (Pa), from
+// the principal strains of the mixed strain a eps with the discriminant smoothed,
+// E1,2 = tr/2 +- sqrt(((E1 - E2)/2)^2 + delta^2), so that S2 is smooth also at equal principal
+// strains (an error of at most c delta). It is the stress a taut membrane would carry: negative
+// where the tension field wrinkles (its size measures the wrinkle strain), so a penalty on it is
+// not flat inside wrinkled regions. Templated on T (double or Dual) for rest and current metric.
+template <class T>
+T svk_minor_stress(const RestMetric<T>& m, const T& g11, const T& g12, const T& g22, double c, double nu,
+                   double delta) {
+  T e11 = (g11 - m.G11) / 2.0, e12 = (g12 - m.G12) / 2.0, e22 = (g22 - m.G22) / 2.0;
+  T A11 = m.a11 * e11 + m.a12 * e12, A12 = m.a11 * e12 + m.a12 * e22;
+  T A21 = m.a12 * e11 + m.a22 * e12, A22 = m.a12 * e12 + m.a22 * e22;
+  T tr = A11 + A22, h = (A11 - A22) / 2.0;
+  T d2 = h * h + A12 * A21 + T(delta * delta);
+  if (value(d2) <= 0.0) d2 = T(delta * delta);  // round-off guard (d2 >= delta^2 in exact arithmetic)
+  using std::sqrt;
+  T disc = sqrt(d2);
+  return c * (tr / 2.0 - disc + nu * (tr / 2.0 + disc));
+}
+
+}  // namespace pneuform

@@ -17,7 +17,10 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from .io import write_bytes_atomic
 
-__all__ = ["plot_forcedensities", "plot_thickness", "plot_deviation"]
+__all__ = ["plot_forcedensities", "plot_thickness", "plot_deviation", "plot_wrinkling"]
+
+#: Colours of the tension-field states (taut, wrinkled, slack).
+STATE_COLOURS = ((0.80, 0.86, 0.92, 1.0), (0.90, 0.45, 0.15, 1.0), (0.55, 0.10, 0.10, 1.0))
 
 
 def _axes(vertices, title):
@@ -124,6 +127,46 @@ def plot_thickness(path, *, vertices, faces, thickness, bounds=None, title=None)
     norm = Normalize(lo, hi if hi > lo else lo + 1.0)
     _faces(vertices, faces, t, ax, "viridis", norm)
     fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=ax, shrink=0.6, pad=0.12, label="thickness / standard membrane")
+    return _save(fig, path)
+
+
+def plot_wrinkling(path, *, vertices, triangles, state, direction=None, title=None):
+    """FEM triangles coloured by their tension-field state, with the wrinkle direction.
+
+    Parameters
+    ----------
+    path : str
+    vertices : array_like (N, 3)
+        Inflated positions (m).
+    triangles : array_like (T, 3) of int
+    state : array_like (T,) of int
+        0 taut, 1 wrinkled, 2 slack.
+    direction : array_like (T, 3), optional
+        Unit tension direction of the wrinkled triangles (the wrinkles run along it), drawn as a
+        short segment through each wrinkled triangle's centroid.
+
+    Returns
+    -------
+    str
+    """
+    V, T = np.asarray(vertices, dtype=float), np.asarray(triangles, dtype=int)
+    s = np.asarray(state, dtype=int)
+    area = 0.5 * np.linalg.norm(np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]]), axis=1)
+    total = float(area.sum()) or 1.0
+    ratio = [float(area[s == k].sum()) / total for k in range(3)]
+    fig, ax = _axes(V, title or "Tension field: wrinkled {:.1%}, slack {:.1%} of the area".format(ratio[1], ratio[2]))
+    colours = [STATE_COLOURS[k] for k in s]
+    ax.add_collection3d(Poly3DCollection(list(V[T]), facecolors=colours, edgecolors=(0, 0, 0, 0.15), linewidths=0.2))
+    if direction is not None:
+        d = np.asarray(direction, dtype=float)
+        w = np.flatnonzero(s == 1)
+        if len(w):
+            c = V[T[w]].mean(axis=1)
+            half = 0.4 * np.sqrt(area[w])[:, None] * d[w]
+            ax.add_collection3d(Line3DCollection(np.stack([c - half, c + half], axis=1), colors="k", linewidths=0.5))
+    for k, name in enumerate(("taut", "wrinkled", "slack")):
+        ax.plot([], [], [], "s", color=STATE_COLOURS[k], label=name)
+    ax.legend(loc="upper left")
     return _save(fig, path)
 
 

@@ -206,9 +206,12 @@ class Scene(Data):
                     for c in value:
                         _check_number(c, "effects[{}].loads[{!r}]".format(i, key))
         if self.material is not None:
-            for field in ("E", "nu", "thickness"):
+            for field in ("E", "nu", "thickness", "strength"):
                 if field in self.material:
                     _check_number(self.material[field], "material.{}".format(field), positive=field != "nu")
+            if "wrinkling" in self.material and not isinstance(self.material["wrinkling"], bool):
+                raise SceneError("material.wrinkling: expected true (tension-field membrane) or false (plain SVK), "
+                                 "got {!r}".format(self.material["wrinkling"]))
             nu = self.material.get("nu")
             if nu is not None and not -1.0 < nu < 0.5:
                 raise SceneError("material.nu: Poisson's ratio {} is outside (-1, 0.5)".format(nu))

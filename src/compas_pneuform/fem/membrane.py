@@ -308,6 +308,27 @@ class MembraneModel:
             "slack_area_ratio": float(area[state == 2].sum() / total),
         }
 
+    def taut_penalty(self, x, pretension, delta=1e-6):
+        """Taut penalty of the state ``x`` (n, 3) m and its exact partial derivatives.
+
+        ``Phi = sum_e A_e phi_e / sum_e A_e`` with ``A_e`` the rest areas and
+        ``phi_e = (max(0, s0 - S2_e) / E)^2``, ``s0 = pretension`` (Pa) and ``S2_e`` the minor
+        principal 2nd Piola-Kirchhoff stress of the plain SVK law (Pa; negative where the
+        tension field wrinkles, whatever ``wrinkling`` is), its principal strains smoothed by
+        ``delta`` at equal principal strains (an error of at most ``E / (1 - nu^2) delta``).
+        Dimensionless: the area mean of the squared shortfall below the pretension relative to E.
+
+        Returns
+        -------
+        dict
+            ``value`` (float); ``x`` (n, 3) dPhi/dx (1/m); ``rest_vertices`` (n, 3) dPhi/dX (1/m);
+            ``thickness`` (f,) and ``pressure`` (float): zero (the stress of a face does not depend
+            on its thickness, and the pressure acts only through ``x``).
+        """
+        value, gx, grest = self._core.taut_penalty(self._x(x), float(pretension), float(delta))
+        return {"value": float(value), "x": np.asarray(gx), "rest_vertices": np.asarray(grest),
+                "thickness": np.zeros(len(self.triangles)), "pressure": 0.0}
+
     # -- loads and states ---------------------------------------------------------------------
     def _cable_values(self, value, name, unit, default=None):
         m = self.num_cables

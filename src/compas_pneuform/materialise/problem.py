@@ -15,6 +15,21 @@ df/dtheta = -lambda . dR/dtheta for theta = thickness, rest shape (through r) an
 The genetic option (``method="ga"``) is scipy's differential evolution over a reduced
 parametrisation (see :func:`optimise`).
 
+Wrinkling and the taut penalty
+------------------------------
+With ``wrinkling=True`` the FEM is the tension-field membrane (the relaxed SVK energy of the core:
+no compression, wrinkled and slack faces); the sensitivities of the core honour the flag, so the
+adjoint gradients stay exact. With ``taut_weight`` w_t > 0 the objective gains
+
+    w_t n Phi(X, X_rest),   Phi = sum_e A_e (max(0, s0 - S2_e) / E)^2 / sum_e A_e
+
+(n the number of free target vertices, as in the data term), the area mean of the squared shortfall
+of each face's minor principal stress S2 (the plain SVK stress, negative where the membrane
+wrinkles) below the pretension s0 = ``taut_pretension`` (Pa), relative to E. Its exact partial
+derivatives w.r.t. X and the rest vertices come from the core (``Model.taut_penalty``); dPhi/dX
+adds to the adjoint right-hand side and dPhi/dX_rest to the rest-shape gradients (through r and the
+offsets); the thickness and the pressure enter only through X.
+
 The acceptance measure of a materialisation is the *maximum* deviation, while eq 18 sums squares.
 With ``norm`` P > 2 the data term becomes ``n M_P(d / h)^2``, M_P the power mean of exponent P of
 the distances d of the n free target vertices: a smooth approximation of ``n max(d / h)^2`` from
@@ -46,7 +61,7 @@ from ..errors import ConvergenceError, InputError, PneuformError
 from ..fem.membrane import MembraneModel
 from .initial import scaled_rest
 
-__all__ = ["Evaluation", "MaterialiseProblem", "power_mean_squared"]
+__all__ = ["Evaluation", "MaterialiseProblem", "power_mean_squared", "principal_strains"]
 
 
 class Evaluation(NamedTuple):
@@ -77,6 +92,21 @@ class Evaluation(NamedTuple):
     deviation: np.ndarray
     fem: object
     grad_rest: np.ndarray = None
+
+
+def principal_strains(rest_vertices, vertices, triangles):
+    """Principal engineering strains (T, 2) (stretch - 1, largest first) of each triangle, from the
+    eigenvalues of the current metric in the rest metric (C = F^T F in the triangle's plane)."""
+    R, X = np.asarray(rest_vertices, float)[triangles], np.asarray(vertices, float)[triangles]
+    E1, E2 = R[:, 1] - R[:, 0], R[:, 2] - R[:, 0]
+    e1, e2 = X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]
+    G = np.stack([np.stack([(E1 * E1).sum(1), (E1 * E2).sum(1)], -1), np.stack([(E1 * E2).sum(1), (E2 * E2).sum(1)], -1)], -2)
+    g = np.stack([np.stack([(e1 * e1).sum(1), (e1 * e2).sum(1)], -1), np.stack([(e1 * e2).sum(1), (e2 * e2).sum(1)], -1)], -2)
+    C = np.linalg.solve(G, g)  # mixed tensor G^-1 g: eigenvalues are the squared principal stretches
+    tr, det = C[:, 0, 0] + C[:, 1, 1], np.linalg.det(C)
+    disc = np.sqrt(np.maximum(tr * tr / 4.0 - det, 0.0))
+    lam2 = np.stack([tr / 2.0 + disc, tr / 2.0 - disc], axis=1)
+    return np.sqrt(np.maximum(lam2, 0.0)) - 1.0
 
 
 def power_mean_squared(u, P):
@@ -151,6 +181,13 @@ class MaterialiseProblem:
         Distance to the closest point of the target surface, or to the target vertex.
     tol : float
         Newton tolerance of the FEM (N).
+    wrinkling : bool
+        Tension-field (wrinkling) membrane instead of plain SVK (the paper's model, default).
+    taut_weight : float
+        Weight w_t of the taut penalty (0: none; see the module docstring).
+    taut_pretension : float
+        Pretension s0 of the taut penalty (Pa): faces whose minor principal stress falls below it
+        are penalised.
     """
 
     def __init__(
@@ -170,6 +207,9 @@ class MaterialiseProblem:
         rest_smoothing=1e-2,
         objective="surface",
         tol=1e-9,
+        wrinkling=False,
+        taut_weight=0.0,
+        taut_pretension=1.0e4,
     ):
         if objective not in ("surface", "vertex"):
             raise InputError(f"materialise: objective must be 'surface' or 'vertex', got {objective!r}")
@@ -193,6 +233,14 @@ class MaterialiseProblem:
         self.rest_smoothing = float(rest_smoothing)
         self.objective_kind = objective
         self.tol = float(tol)
+        if not isinstance(wrinkling, (bool, np.bool_)):
+            raise InputError(f"materialise: wrinkling must be True or False, got {wrinkling!r}")
+        self.wrinkling = bool(wrinkling)
+        self.taut_weight, self.taut_pretension = float(taut_weight), float(taut_pretension)
+        if not (np.isfinite(self.taut_weight) and self.taut_weight >= 0):
+            raise InputError(f"materialise: taut_weight must be >= 0, got {taut_weight!r}")
+        if not (np.isfinite(self.taut_pretension) and self.taut_pretension >= 0):
+            raise InputError(f"materialise: taut_pretension must be >= 0 Pa, got {taut_pretension!r}")
         self.target = self.tri.vertices  # (N, 3) target incl. centroids
         T, F = len(self.tri.triangles), len(self.faces)
         self.P = sp.csr_matrix((np.ones(T), (np.arange(T), self.tri.face)), shape=(T, F))
@@ -206,7 +254,8 @@ class MaterialiseProblem:
         self.measured = np.ones(n, dtype=bool)
         self.measured[self.fixed] = False
         self.model = MembraneModel(
-            rest_vertices=self.target, triangles=self.tri.triangles, fixed=self.fixed, E=self.E, nu=self.nu
+            rest_vertices=self.target, triangles=self.tri.triangles, fixed=self.fixed, E=self.E, nu=self.nu,
+            wrinkling=self.wrinkling,
         )
         self.point_loads = None
         if self.area_load and concrete == "dead":
@@ -324,6 +373,28 @@ class MaterialiseProblem:
         """Distance of every given point (e.g. all FEM vertices) to the target surface (m)."""
         return self.surface.distance(np.asarray(X, float))
 
+    def tension_field(self, vertices, rest_vertices):
+        """Tension field, stresses and strains of the FEM state ``vertices`` of ``rest_vertices`` (N, 3) m.
+
+        Evaluated on a model of its own (the warm start and the factor of ``self.model`` are kept).
+
+        Returns
+        -------
+        dict
+            ``state`` (T,) 0 taut / 1 wrinkled / 2 slack, ``wrinkle_direction`` (T, 3),
+            ``wrinkled_area_ratio``, ``slack_area_ratio`` (fractions of the rest area), ``stress``
+            (T, 2) principal Cauchy stresses (Pa; relaxed with wrinkling), ``strain`` (T, 2)
+            principal engineering strains (stretch - 1), ``taut_penalty`` (Phi, see the module
+            docstring, at ``taut_pretension``).
+        """
+        model = MembraneModel(rest_vertices=np.asarray(rest_vertices, float), triangles=self.tri.triangles,
+                              fixed=self.fixed, E=self.E, nu=self.nu, wrinkling=self.wrinkling)
+        out = model.tension_state(vertices)
+        out["stress"] = np.asarray(model._core.principal_stress(np.asarray(vertices, float)), dtype=float)
+        out["strain"] = principal_strains(rest_vertices, vertices, self.tri.triangles)
+        out["taut_penalty"] = model.taut_penalty(vertices, self.taut_pretension)["value"]
+        return out
+
     # -- objective ----------------------------------------------------------------------------
 
     def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None, norm=2.0):
@@ -367,10 +438,17 @@ class MaterialiseProblem:
         if offset is not None:
             Lo = self.Lv @ (np.asarray(offset, dtype=float).reshape(-1, 3) / self.h)
             f += self.rest_smoothing * float(np.sum(Lo**2))
+        taut = None
+        if self.taut_weight > 0.0:
+            taut = self.model.taut_penalty(X, self.taut_pretension)
+            f += self.taut_weight * int(self.measured.sum()) * taut["value"]
         if not gradient:
             return Evaluation(f, None, None, None, X, d, res)
         rhs = np.zeros_like(X)
         rhs[: self.n][self.measured] = (2.0 / self.h**2) * wdata[:, None] * diff[self.measured]
+        if taut is not None:
+            wt = self.taut_weight * int(self.measured.sum())
+            rhs += wt * taut["x"]
         lam = np.asarray(self.model.adjoint(rhs), dtype=float).ravel()
         sens = self.model.sensitivities(X, **self.loads(tau, pressure))
         g_tau = -self.t0 * (self.P.T @ (sens["thickness"].T @ lam)) + 2.0 * self.smoothing * (self.L.T @ Lt)
@@ -381,4 +459,8 @@ class MaterialiseProblem:
         if offset is not None:
             g_rest = -(sens["rest_vertices"].T @ lam).reshape(-1, 3)
             g_rest = g_rest + 2.0 * self.rest_smoothing / self.h * (self.Lv.T @ Lo)
+        if taut is not None:  # the penalty's own dependence on the rest shape (thickness, p: none)
+            g_strain += wt * float(taut["rest_vertices"].ravel() @ self.d_rest_dr) * (-(r**2))
+            if g_rest is not None:
+                g_rest = g_rest + wt * taut["rest_vertices"]
         return Evaluation(f, np.asarray(g_tau).ravel(), g_strain, g_p, X, d, res, g_rest)

@@ -21,12 +21,14 @@ from ..discrete.surface import TargetSurface
 from ..discrete.triangulation import triangulate
 from ..errors import ConvergenceError
 from ..errors import SceneError
+from ..fem.membrane import MembraneModel
 from ..fem.membrane import simulate_membrane
 from ..fit import fit_forcedensities
 from ..materialise import MaterialiseProblem
 from ..materialise import cable_net
 from ..materialise import initial_materialisation
 from ..materialise import optimise
+from ..materialise.problem import principal_strains
 from ..scene import Scene
 from .continuation import exponents
 from .continuation import ladder
@@ -172,6 +174,7 @@ def simulate_stage(scene):
     try:
         result = simulate_membrane(
             rest_vertices=vertices, triangles=triangles, fixed=fixed, E=float(material["E"]), nu=float(material["nu"]),
+            wrinkling=bool(material.get("wrinkling", STANDARD_MEMBRANE["wrinkling"])),
             thickness=face_thickness[owner], pressure=scene.pressure, area_load=load,
             membrane_density=scene.membrane_density, point_loads=point_loads,
             fixed_positions=fixed_positions.reshape(-1, 3), **(cables.solve_kwargs() if cables else {}),
@@ -185,9 +188,18 @@ def simulate_stage(scene):
                                        one_line(e), list(membrane.faces())[owner[worst]], quality[worst]),
                                    iterations=e.iterations, residual=e.residual) from None
         raise
+    if "state" in result.info:
+        field = {k: result.info[k] for k in ("state", "wrinkle_direction", "wrinkled_area_ratio", "slack_area_ratio")}
+    else:  # plain SVK: the faces that would wrinkle, by the same mixed criterion
+        field = MembraneModel(rest_vertices=vertices, triangles=triangles, fixed=fixed, E=float(material["E"]),
+                              nu=float(material["nu"])).tension_state(result.vertices)
+    field["stress"] = np.asarray(result.stress, dtype=float)
+    field["strain"] = principal_strains(vertices, result.vertices, triangles)
     return SimulateStage(scene=scene, keys=keys, vertices=vertices, faces=faces, fixed=fixed, triangles=triangles,
-                         owner=owner, thickness=face_thickness, material={"E": float(material["E"]), "nu": float(material["nu"])},
-                         result=result, cables=cables, time_s=time.perf_counter() - start)
+                         owner=owner, thickness=face_thickness, material={"E": float(material["E"]), "nu": float(material["nu"]),
+                                   "wrinkling": bool(material.get("wrinkling", STANDARD_MEMBRANE["wrinkling"])),
+                                   "strength": float(material.get("strength", STANDARD_MEMBRANE["strength"]))},
+                         result=result, cables=cables, time_s=time.perf_counter() - start, field=field)
 
 
 def material(scene):
@@ -211,7 +223,8 @@ def materialise_stage(fit, settings, mat, say):
         target_vertices=fit.vertices, faces=fit.faces, fixed=fit.fixed, E=mat["E"], nu=mat["nu"],
         thickness=mat["thickness"], area_load=scene.area_load, concrete=settings.concrete,
         membrane_density=scene.membrane_density, smoothing=settings.smoothing,
-        rest_smoothing=settings.rest_smoothing, objective=settings.objective,
+        rest_smoothing=settings.rest_smoothing, objective=settings.objective, wrinkling=bool(mat["wrinkling"]),
+        taut_weight=settings.taut_weight, taut_pretension=settings.taut_pretension,
     )
     ga = settings.method == "ga"
     free_rest = settings.rest == "free" and not ga
@@ -224,6 +237,7 @@ def materialise_stage(fit, settings, mat, say):
            "bounds": bounds, "optimise_pressure": settings.optimise_pressure, "tol": settings.tol}
     say.begin("initial")
     ev0 = problem.evaluate(init.relative_thickness, init.strain, scene.pressure, gradient=False)
+    initial_field = problem.tension_field(ev0.vertices, problem.rest_vertices(init.strain))
     d0 = float(problem.surface_deviation(ev0.vertices).max())
     say("materialise", "initial materialisation: r = {:.5f}, max deviation {:.4g} m".format(init.r, d0))
     say.begin("materialise")
@@ -243,7 +257,7 @@ def materialise_stage(fit, settings, mat, say):
     else:
         norms = [2.0]
     return MaterialiseStage(problem=problem, init=init, initial_deviation=d0, sum_of_squares=opt_sq, result=opt,
-                            norms=norms, bounds=bkw, time_s=time.perf_counter() - t0)
+                            norms=norms, bounds=bkw, time_s=time.perf_counter() - t0, initial_field=initial_field)
 
 
 def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
@@ -276,5 +290,14 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
     say.begin("group")
     gstage = group_stage(mstage, int(scene.materials), ms, say)
     cables = cable_net(edges=fit.edges, forces=fit.forces, lengths=fit.lengths, EA=float(ms.cable_EA))
+    problem = mstage.problem
+    fields = {"initial": mstage.initial_field}
+    for tag, res in (("materialise", mstage.result), ("grouped", gstage.result)):
+        fields[tag] = problem.tension_field(res.vertices, res.rest_vertices)
+    for tag, field in fields.items():
+        peak = float(np.max(field["stress"])) if field["stress"].size else 0.0
+        if peak > float(mat["strength"]):
+            say(tag, "warning: {} membrane: largest principal stress {:.3g} MPa exceeds material.strength {:.3g} MPa "
+                "(utilisation {:.2f})".format(tag, peak / 1e6, float(mat["strength"]) / 1e6, peak / float(mat["strength"])))
     return PipelineResult(scene=scene, settings=ms, material=mat, fit=fit, materialise=mstage, grouped=gstage,
-                          cables=cables, time_s=time.perf_counter() - start)
+                          cables=cables, time_s=time.perf_counter() - start, fields=fields)

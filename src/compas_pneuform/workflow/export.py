@@ -12,6 +12,9 @@ from compas.datastructures import Mesh
 from .. import io
 from .. import plotting
 
+#: Names of the tension-field states (0, 1, 2) in the meshes.
+STATES = ("taut", "wrinkled", "slack")
+
 __all__ = ["fit_mesh", "simulate_mesh", "membrane_mesh", "pipeline_meshes", "write_pipeline", "write_stage"]
 
 
@@ -42,7 +45,9 @@ def simulate_mesh(stage):
     """The membrane's faces and vertex keys at the deformed positions.
 
     Face attributes ``thickness`` (m), ``stress`` (principal Cauchy stresses of each of its
-    triangles, Pa) and ``stress_max`` (Pa); vertex attributes ``rest`` ([x, y, z] m),
+    triangles, Pa) and ``stress_max`` (Pa), ``state`` (tension-field state of each of its
+    triangles: taut / wrinkled / slack) and ``wrinkle_direction`` (unit tension direction of each
+    of its triangles, zero unless wrinkled); vertex attributes ``rest`` ([x, y, z] m),
     ``is_support`` and ``rx, ry, rz`` (support reactions, N).
     """
     result, keys, membrane = stage.result, stage.keys, stage.scene.membrane
@@ -55,16 +60,24 @@ def simulate_mesh(stage):
         mesh.add_vertex(key=key, x=float(X[i, 0]), y=float(X[i, 1]), z=float(X[i, 2]), rest=stage.vertices[i].tolist(),
                         is_support=i in fixed, rx=float(R[i, 0]), ry=float(R[i, 1]), rz=float(R[i, 2]))
     per_face = [[] for _ in stage.faces]
+    states, directions = [[] for _ in stage.faces], [[] for _ in stage.faces]
     for t, f in enumerate(stage.owner):
         per_face[f].append(stress[t].tolist())
+        if stage.field is not None:
+            states[f].append(STATES[int(stage.field["state"][t])])
+            directions[f].append(np.asarray(stage.field["wrinkle_direction"][t], dtype=float).tolist())
     for f, fkey in enumerate(membrane.faces()):
+        attr = {"state": states[f], "wrinkle_direction": directions[f]} if stage.field is not None else {}
         mesh.add_face(membrane.face_vertices(fkey), fkey=fkey, thickness=float(stage.thickness[f]),
-                      stress=per_face[f], stress_max=float(np.max(per_face[f])))
+                      stress=per_face[f], stress_max=float(np.max(per_face[f])), **attr)
     return mesh
 
 
-def membrane_mesh(problem, positions, res, keys, deviation=None):
-    """COMPAS mesh of the FEM triangles at ``positions`` (m), with thickness per face."""
+def membrane_mesh(problem, positions, res, keys, deviation=None, field=None):
+    """COMPAS mesh of the FEM triangles at ``positions`` (m), with thickness per face and, with the
+    ``field`` of the state (:meth:`~compas_pneuform.materialise.MaterialiseProblem.tension_field`),
+    per face its tension-field ``state`` (taut / wrinkled / slack), ``wrinkle_direction`` (unit,
+    inflated configuration; zero unless wrinkled) and principal ``stress`` (Pa)."""
     mesh = Mesh()
     tri = problem.tri
     fixed = set(problem.fixed.tolist())
@@ -82,6 +95,9 @@ def membrane_mesh(problem, positions, res, keys, deviation=None):
         attr = {"source_face": f, "thickness": float(res.thickness[f]), "relative_thickness": float(res.relative_thickness[f])}
         if res.labels is not None:
             attr["group"] = int(res.labels[f])
+        if field is not None:
+            attr.update({"state": STATES[int(field["state"][t])], "wrinkle_direction": field["wrinkle_direction"][t].tolist(),
+                         "stress": field["stress"][t].tolist()})
         mesh.add_face([int(a), int(b), int(c)], fkey=t, **attr)
     mesh.attributes.update({"r": res.r, "pressure": res.pressure, "concrete": problem.concrete,
                             "area_load": problem.area_load, "units": "SI (m, N, Pa)"})
@@ -93,14 +109,18 @@ def pipeline_meshes(result):
     ``materialise_inflated``, ``grouped_rest``, ``grouped_inflated``."""
     problem, keys = result.problem, result.fit.keys
     meshes = {"fit": result.fit.mesh}
+    fields = result.fields or {}
     for tag, res in (("materialise", result.materialise.result), ("grouped", result.grouped.result)):
-        meshes[tag + "_rest"] = membrane_mesh(problem, res.rest_vertices, res, keys)
-        meshes[tag + "_inflated"] = membrane_mesh(problem, res.vertices, res, keys, deviation=problem.distance_all(res.vertices))
+        field = fields.get(tag)
+        meshes[tag + "_rest"] = membrane_mesh(problem, res.rest_vertices, res, keys, field=field)
+        meshes[tag + "_inflated"] = membrane_mesh(problem, res.vertices, res, keys, deviation=problem.distance_all(res.vertices),
+                                                  field=field)
     return meshes
 
 
-def write_vtu(path, problem, res, deviation_all):
-    """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point."""
+def write_vtu(path, problem, res, deviation_all, field=None):
+    """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point;
+    with ``field`` also the tension-field ``state`` (0 taut, 1 wrinkled, 2 slack) and ``wrinkle_direction`` per cell."""
     tri = problem.tri
     cell_data = {
         "thickness": [res.relative_thickness[tri.face]],
@@ -109,6 +129,9 @@ def write_vtu(path, problem, res, deviation_all):
     }
     if res.labels is not None:
         cell_data["group"] = [res.labels[tri.face].astype(np.int64)]
+    if field is not None:
+        cell_data["state"] = [np.asarray(field["state"], dtype=np.int64)]
+        cell_data["wrinkle_direction"] = [np.asarray(field["wrinkle_direction"], dtype=float)]
     m = meshio.Mesh(res.vertices, [("triangle", tri.triangles.astype(np.int64))],
                     point_data={"deviation": deviation_all, "displacement": res.vertices - res.rest_vertices},
                     cell_data=cell_data)
@@ -139,7 +162,15 @@ def write_figures(result, path):
                             title="Grouped thickness ({} materials)".format(len(grp.group_thickness)))
     plotting.plot_deviation(path("fig_deviation.png"), vertices=grp.vertices[:n], faces=faces,
                             deviation=grp.deviation, span=result.span)
-    return {"fig_" + name: "fig_{}.png".format(name) for name in ("forcedensities", "thickness", "grouped", "deviation")}
+    names = ["forcedensities", "thickness", "grouped", "deviation"]
+    field = (result.fields or {}).get("grouped")
+    if field is not None:
+        plotting.plot_wrinkling(path("fig_wrinkling.png"), vertices=grp.vertices, triangles=result.problem.tri.triangles,
+                                state=field["state"], direction=field["wrinkle_direction"],
+                                title="Grouped membrane: wrinkled {:.1%}, slack {:.1%} of the area".format(
+                                    field["wrinkled_area_ratio"], field["slack_area_ratio"]))
+        names.append("wrinkling")
+    return {"fig_" + name: "fig_{}.png".format(name) for name in names}
 
 
 def write_pipeline(result, outdir):
@@ -154,7 +185,8 @@ def write_pipeline(result, outdir):
         io.write_json_atomic(mesh, path(stem + ".json"), inputs=inputs)
         files[stem] = stem + ".json"
     grp = result.grouped.result
-    write_vtu(path("grouped.vtu"), result.problem, grp, result.problem.distance_all(grp.vertices))
+    write_vtu(path("grouped.vtu"), result.problem, grp, result.problem.distance_all(grp.vertices),
+              field=(result.fields or {}).get("grouped"))
     files["vtu"] = "grouped.vtu"
     io.write_json_atomic(result.cables.to_data(result.fit.keys), path("cables.json"), inputs=inputs)
     files["cables"] = "cables.json"

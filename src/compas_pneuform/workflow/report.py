@@ -117,7 +117,35 @@ def simulate_report(stage):
     }
     if stage.cables:
         report["cables"] = stage.cables.report(result)
+    if stage.field is not None:
+        report["wrinkling"] = bool(stage.material.get("wrinkling", True))
+        report.update(tension_section(stage.field, stage.material["strength"], stage.owner))
     return report
+
+
+def tension_section(field, strength, owner=None):
+    """Tension field and utilisation of one FEM state (``field`` as of
+    :meth:`~compas_pneuform.materialise.MaterialiseProblem.tension_field`; ``strength`` Pa).
+
+    ``utilisation`` is the largest principal membrane stress over ``strength``; its ``worst_triangle``
+    (FEM triangle index; ``worst_face`` its face) carries it. Above 1 a warning is listed.
+    """
+    stress, strain = np.asarray(field["stress"], float), np.asarray(field["strain"], float)
+    worst = int(np.argmax(stress.max(axis=1))) if stress.size else None
+    peak = float(stress.max()) if stress.size else 0.0
+    value = peak / float(strength)
+    util = {"value": value, "max_stress": peak, "max_strain": float(strain.max()) if strain.size else 0.0,
+            "strength": float(strength), "worst_triangle": worst,
+            "worst_face": None if (worst is None or owner is None) else int(owner[worst]), "exceeded": bool(value > 1.0)}
+    warnings = []
+    if value > 1.0:
+        warnings.append("the largest principal stress {:.4g} Pa (triangle {}) exceeds material.strength {:.4g} Pa: "
+                        "utilisation {:.3g}".format(peak, worst, float(strength), value))
+    section = {"wrinkled_area_ratio": float(field["wrinkled_area_ratio"]), "slack_area_ratio": float(field["slack_area_ratio"]),
+               "utilisation": util, "warnings": warnings}
+    if "taut_penalty" in field:
+        section["taut_penalty"] = float(field["taut_penalty"])
+    return section
 
 
 def fem_section(res, span):
@@ -172,6 +200,9 @@ def pipeline_report(result, files=None):
                "thickness_min": float(init.relative_thickness.min()),
                "thickness_max": float(init.relative_thickness.max()),
                "max_deviation": m.initial_deviation, "max_deviation_ratio": ratio(m.initial_deviation, span)}
+    if result.fields is not None:
+        for section, tag in ((initial, "initial"), (materialise, "materialise"), (grouped, "grouped")):
+            section.update(tension_section(result.fields[tag], mat["strength"], problem.tri.face))
     cables = result.cables
     report = {
         "fit": result.fit.to_report(),
@@ -182,7 +213,8 @@ def pipeline_report(result, files=None):
                    "total_rest_length": float(cables.rest_lengths.sum()),
                    "strain_max": float(cables.strain.max())},
         "material": {"E": float(mat["E"]), "nu": float(mat["nu"]), "thickness": float(mat["thickness"]),
-                     "Et": float(mat["E"] * mat["thickness"])},
+                     "Et": float(mat["E"] * mat["thickness"]), "wrinkling": bool(mat["wrinkling"]),
+                     "strength": float(mat["strength"])},
         "effects": result.scene.effect_types,
         "triangulation": "{} ({} FEM vertices, {} triangles)".format(SCHEME, len(problem.tri.vertices), len(problem.tri.triangles)),
         "surface": SURFACE,

@@ -106,7 +106,9 @@ class MaterialiseSettings(Settings):
 
     ``bounds`` relative thickness; ``pressure_bounds`` relative to the scene's pressure;
     ``strain_bounds`` of c = 1/r - 1; ``deviation_tol`` a fraction of the span; ``rest_bound`` a
-    multiple of (initial strain x mean edge length); ``cable_EA`` N.
+    multiple of (initial strain x mean edge length); ``cable_EA`` N; ``taut_weight`` the weight of
+    the taut penalty and ``taut_pretension`` (Pa) its pretension (see
+    :mod:`compas_pneuform.materialise.problem`).
     """
 
     section = "materialise"
@@ -132,6 +134,8 @@ class MaterialiseSettings(Settings):
     cable_EA: float = 1.0e6
     tol: float = 1e-9
     deviation_tol: float = 2e-4
+    taut_weight: float = 0.0
+    taut_pretension: float = 1.0e4
 
     def validate(self):
         lo, hi = self.bounds
@@ -141,3 +145,7 @@ class MaterialiseSettings(Settings):
             raise SceneError("settings.materialise.rest: expected 'free' or 'scaled', got {!r}".format(self.rest))
         if self.method not in ("adjoint", "ga"):
             raise SceneError("settings.materialise.method: expected 'adjoint' or 'ga', got {!r}".format(self.method))
+        if self.taut_weight < 0:
+            raise SceneError("settings.materialise.taut_weight: expected >= 0, got {!r}".format(self.taut_weight))
+        if self.taut_pretension < 0:
+            raise SceneError("settings.materialise.taut_pretension: expected >= 0 Pa, got {!r}".format(self.taut_pretension))

@@ -96,6 +96,7 @@ class SimulateStage:
     result: Any
     cables: Any
     time_s: float
+    field: Any = None  # tension field, principal stresses (Pa) and strains per triangle
 
     @property
     def mesh(self):
@@ -130,6 +131,7 @@ class MaterialiseStage:
     norms: list
     bounds: dict
     time_s: float
+    initial_field: Any = None  # tension field of the initial design (MaterialiseProblem.tension_field)
 
 
 @dataclass
@@ -165,6 +167,7 @@ class PipelineResult:
     grouped: GroupStage
     cables: Any
     time_s: float
+    fields: Any = None  # tension field per FEM stage ("initial", "materialise", "grouped")
 
     @property
     def span(self):
