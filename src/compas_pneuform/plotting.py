@@ -17,7 +17,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from .io import write_bytes_atomic
 
-__all__ = ["plot_forcedensities", "plot_thickness", "plot_deviation", "plot_wrinkling"]
+__all__ = ["plot_forcedensities", "plot_thickness", "plot_deviation", "plot_wrinkling", "plot_taut_tradeoff"]
 
 #: Colours of the tension-field states (taut, wrinkled, slack).
 STATE_COLOURS = ((0.80, 0.86, 0.92, 1.0), (0.90, 0.45, 0.15, 1.0), (0.55, 0.10, 0.10, 1.0))
@@ -168,6 +168,37 @@ def plot_wrinkling(path, *, vertices, triangles, state, direction=None, title=No
         ax.plot([], [], [], "s", color=STATE_COLOURS[k], label=name)
     ax.legend(loc="upper left")
     return _save(fig, path)
+
+
+def plot_taut_tradeoff(rows, path, *, title="Deviation against wrinkled area", inputs=()):
+    """The trade-off of the taut penalty: max deviation (% of span) against the wrinkled area of
+    the grouped membrane, one point per run of a study, labelled by its ``taut_weight``.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Study rows (:data:`compas_pneuform.study.COLUMNS`) with ``taut_weight``,
+        ``wrinkled_area_ratio`` and ``max_deviation`` (fraction of the span).
+    path : str
+
+    Returns
+    -------
+    str
+    """
+    rows = sorted((r for r in rows if r.get("wrinkled_area_ratio") is not None), key=lambda r: r["taut_weight"])
+    fig = Figure(figsize=(6.0, 4.2), dpi=150)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    x = [100.0 * r["wrinkled_area_ratio"] for r in rows]
+    y = [100.0 * r["max_deviation"] for r in rows]
+    ax.plot(x, y, "o-", color="tab:blue")
+    for r, xi, yi in zip(rows, x, y):
+        ax.annotate("w = {:g}".format(r["taut_weight"]), (xi, yi), textcoords="offset points", xytext=(5, 5), fontsize=8)
+    ax.set_xlabel("wrinkled area of the grouped membrane (%)")
+    ax.set_ylabel("max deviation (% of span)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path, inputs=inputs)
 
 
 def plot_deviation(path, *, vertices, faces, deviation, span=None, title=None):

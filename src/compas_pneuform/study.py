@@ -13,6 +13,9 @@ sweep             values
                   gradient descent)
 ``materialise``   the materialisation optimiser: ``adjoint`` (L-BFGS-B) or ``ga`` (differential evolution)
 ``materials``     the number of membrane materials k = 1..6
+``taut``          the weight ``taut_weight`` of the taut penalty (settings.materialise; 0: none): the
+                  trade-off between the deviation and the wrinkled area (``wrinkled_area_ratio``
+                  and ``slack_area_ratio`` of the grouped membrane, fractions of its area)
 ================  ==================================================================================
 
 Every run is an independent task (:func:`run_one`, a picklable function of a plain dict), run in
@@ -65,13 +68,14 @@ SWEEPS = {
     "fit": ("fit_method", ["lbfgsb", "gd"]),
     "materialise": ("materialise_method", ["ga"]),
     "materials": ("materials", [1, 2, 4, 5, 6]),
+    "taut": ("taut_weight", [0.0, 30.0, 300.0, 3000.0]),
 }
 
 #: The baseline run (``materials`` None: the scene's own number of materials; ``fit_method``
 #: None: the default of :func:`compas_pneuform.fit.fit_forcedensities`).
 BASELINE = {"level": 0, "tol": 1e-9, "fit_method": None, "materialise_method": "adjoint", "materials": None,
             "fit_maxiter": 200, "materialise_maxiter": 150, "grouped_maxiter": 60, "ga_generations": 15,
-            "ga_popsize": 8}
+            "ga_popsize": 8, "taut_weight": None}
 
 #: Iteration limits of ``--quick`` (and a single subdivision level).
 QUICK = {"fit_maxiter": 30, "materialise_maxiter": 20, "grouped_maxiter": 10, "ga_generations": 2, "ga_popsize": 4}
@@ -82,7 +86,8 @@ COLUMNS = ["run", "sweep", "level", "tol", "fit_method", "materialise_method", "
            "fit_time_s", "materialise_time_s", "group_time_s", "total_time_s",
            "fit_max_deviation", "fit_mean_deviation", "materialise_max_deviation", "materialise_mean_deviation",
            "max_deviation", "mean_deviation", "surface_error", "max_deviation_m", "span_m",
-           "fit_converged", "materialise_converged", "grouped_converged"]
+           "fit_converged", "materialise_converged", "grouped_converged",
+           "taut_weight", "wrinkled_area_ratio", "slack_area_ratio"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -190,10 +195,13 @@ def run_one(task):
     scene = Scene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material, materials=k,
                   settings=settings)
     ga = task["materialise_method"] == "ga"
-    res = run_pipeline(scene, settings={
+    overrides = {
         "method": task["materialise_method"], "tol": tol, "popsize": int(task["ga_popsize"]),
         "maxiter": int(task["ga_generations"] if ga else task["materialise_maxiter"]),
-        "norm_maxiter": int(task["materialise_maxiter"]), "grouped_maxiter": int(task["grouped_maxiter"])})
+        "norm_maxiter": int(task["materialise_maxiter"]), "grouped_maxiter": int(task["grouped_maxiter"])}
+    if task.get("taut_weight") is not None:  # None: the scene's own (or the default) taut_weight
+        overrides["taut_weight"] = float(task["taut_weight"])
+    res = run_pipeline(scene, settings=overrides)
     fit_report, opt, grp, problem = res.fit.to_report(), res.materialise.result, res.grouped.result, res.problem
     keys, fixed, Xfit = res.fit.keys, res.fit.fixed, res.fit.fitted_vertices
     times = {"fit": res.fit.time_s, "materialise": res.materialise.time_s, "group": res.grouped.time_s}
@@ -213,7 +221,10 @@ def run_one(task):
             row["max_deviation_m"] = float(d.max())
     row["surface_error"] = ref.surface_error(np.asarray(grp.vertices), problem.tri.triangles) / span
     row.update({"fit_converged": bool(fit_report["converged"]), "materialise_converged": bool(opt.converged),
-                "grouped_converged": bool(grp.converged)})
+                "grouped_converged": bool(grp.converged), "taut_weight": float(res.settings.taut_weight)})
+    field = (res.fields or {}).get("grouped")
+    if field is not None:
+        row.update({"wrinkled_area_ratio": field["wrinkled_area_ratio"], "slack_area_ratio": field["slack_area_ratio"]})
     return row
 
 

@@ -134,7 +134,7 @@ class MaterialiseSettings(Settings):
     cable_EA: float = 1.0e6
     tol: float = 1e-9
     deviation_tol: float = 2e-4
-    taut_weight: float = 0.0
+    taut_weight: float = 1000.0
     taut_pretension: float = 1.0e4
 
     def validate(self):
