@@ -17,7 +17,10 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from .io import write_bytes_atomic
 
-__all__ = ["plot_forcedensities", "plot_thickness", "plot_deviation"]
+__all__ = ["plot_forcedensities", "plot_thickness", "plot_deviation", "plot_wrinkling", "plot_taut_tradeoff"]
+
+#: Colours of the tension-field states (taut, wrinkled, slack).
+STATE_COLOURS = ((0.80, 0.86, 0.92, 1.0), (0.90, 0.45, 0.15, 1.0), (0.55, 0.10, 0.10, 1.0))
 
 
 def _axes(vertices, title):
@@ -144,6 +147,77 @@ def plot_thickness(path, *, vertices, faces, thickness, bounds=None, title=None,
     _cables(vertices, cables, cable_forces, ax)
     fig.colorbar(ScalarMappable(norm=norm, cmap="viridis"), ax=ax, shrink=0.6, pad=0.12, label="thickness / standard membrane")
     return _save(fig, path)
+
+
+def plot_wrinkling(path, *, vertices, triangles, state, direction=None, title=None):
+    """FEM triangles coloured by their tension-field state, with the wrinkle direction.
+
+    Parameters
+    ----------
+    path : str
+    vertices : array_like (N, 3)
+        Inflated positions (m).
+    triangles : array_like (T, 3) of int
+    state : array_like (T,) of int
+        0 taut, 1 wrinkled, 2 slack.
+    direction : array_like (T, 3), optional
+        Unit tension direction of the wrinkled triangles (the wrinkles run along it), drawn as a
+        short segment through each wrinkled triangle's centroid.
+
+    Returns
+    -------
+    str
+    """
+    V, T = np.asarray(vertices, dtype=float), np.asarray(triangles, dtype=int)
+    s = np.asarray(state, dtype=int)
+    area = 0.5 * np.linalg.norm(np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]]), axis=1)
+    total = float(area.sum()) or 1.0
+    ratio = [float(area[s == k].sum()) / total for k in range(3)]
+    fig, ax = _axes(V, title or "Tension field: wrinkled {:.1%}, slack {:.1%} of the area".format(ratio[1], ratio[2]))
+    colours = [STATE_COLOURS[k] for k in s]
+    ax.add_collection3d(Poly3DCollection(list(V[T]), facecolors=colours, edgecolors=(0, 0, 0, 0.15), linewidths=0.2))
+    if direction is not None:
+        d = np.asarray(direction, dtype=float)
+        w = np.flatnonzero(s == 1)
+        if len(w):
+            c = V[T[w]].mean(axis=1)
+            half = 0.4 * np.sqrt(area[w])[:, None] * d[w]
+            ax.add_collection3d(Line3DCollection(np.stack([c - half, c + half], axis=1), colors="k", linewidths=0.5))
+    for k, name in enumerate(("taut", "wrinkled", "slack")):
+        ax.plot([], [], [], "s", color=STATE_COLOURS[k], label=name)
+    ax.legend(loc="upper left")
+    return _save(fig, path)
+
+
+def plot_taut_tradeoff(rows, path, *, title="Deviation against wrinkled area", inputs=()):
+    """The trade-off of the taut penalty: max deviation (% of span) against the wrinkled area of
+    the grouped membrane, one point per run of a study, labelled by its ``taut_weight``.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Study rows (:data:`compas_pneuform.study.COLUMNS`) with ``taut_weight``,
+        ``wrinkled_area_ratio`` and ``max_deviation`` (fraction of the span).
+    path : str
+
+    Returns
+    -------
+    str
+    """
+    rows = sorted((r for r in rows if r.get("wrinkled_area_ratio") is not None), key=lambda r: r["taut_weight"])
+    fig = Figure(figsize=(6.0, 4.2), dpi=150)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    x = [100.0 * r["wrinkled_area_ratio"] for r in rows]
+    y = [100.0 * r["max_deviation"] for r in rows]
+    ax.plot(x, y, "o-", color="tab:blue")
+    for r, xi, yi in zip(rows, x, y):
+        ax.annotate("w = {:g}".format(r["taut_weight"]), (xi, yi), textcoords="offset points", xytext=(5, 5), fontsize=8)
+    ax.set_xlabel("wrinkled area of the grouped membrane (%)")
+    ax.set_ylabel("max deviation (% of span)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path, inputs=inputs)
 
 
 def plot_deviation(path, *, vertices, faces, deviation, span=None, title=None, cables=None, cable_forces=None):

@@ -14,6 +14,9 @@ from .. import plotting
 from . import report
 from .units import report_in_units
 
+#: Names of the tension-field states (0, 1, 2) in the meshes.
+STATES = ("taut", "wrinkled", "slack")
+
 __all__ = ["fit_mesh", "simulate_mesh", "membrane_mesh", "pipeline_meshes", "write_pipeline", "write_failure", "write_stage"]
 
 
@@ -44,7 +47,9 @@ def simulate_mesh(stage):
     """The membrane's faces and vertex keys at the deformed positions.
 
     Face attributes ``thickness`` (m), ``stress`` (principal Cauchy stresses of each of its
-    triangles, Pa) and ``stress_max`` (Pa); vertex attributes ``rest`` ([x, y, z] m),
+    triangles, Pa) and ``stress_max`` (Pa), ``state`` (tension-field state of each of its
+    triangles: taut / wrinkled / slack) and ``wrinkle_direction`` (unit tension direction of each
+    of its triangles, zero unless wrinkled); vertex attributes ``rest`` ([x, y, z] m),
     ``is_support`` and ``rx, ry, rz`` (support reactions, N).
     """
     result, keys, membrane = stage.result, stage.keys, stage.scene.membrane
@@ -57,16 +62,24 @@ def simulate_mesh(stage):
         mesh.add_vertex(key=key, x=float(X[i, 0]), y=float(X[i, 1]), z=float(X[i, 2]), rest=stage.vertices[i].tolist(),
                         is_support=i in fixed, rx=float(R[i, 0]), ry=float(R[i, 1]), rz=float(R[i, 2]))
     per_face = [[] for _ in stage.faces]
+    states, directions = [[] for _ in stage.faces], [[] for _ in stage.faces]
     for t, f in enumerate(stage.owner):
         per_face[f].append(stress[t].tolist())
+        if stage.field is not None:
+            states[f].append(STATES[int(stage.field["state"][t])])
+            directions[f].append(np.asarray(stage.field["wrinkle_direction"][t], dtype=float).tolist())
     for f, fkey in enumerate(membrane.faces()):
+        attr = {"state": states[f], "wrinkle_direction": directions[f]} if stage.field is not None else {}
         mesh.add_face(membrane.face_vertices(fkey), fkey=fkey, thickness=float(stage.thickness[f]),
-                      stress=per_face[f], stress_max=float(np.max(per_face[f])))
+                      stress=per_face[f], stress_max=float(np.max(per_face[f])), **attr)
     return mesh
 
 
-def membrane_mesh(problem, positions, res, keys, deviation=None):
-    """COMPAS mesh of the FEM triangles at ``positions`` (m), with thickness per face."""
+def membrane_mesh(problem, positions, res, keys, deviation=None, field=None):
+    """COMPAS mesh of the FEM triangles at ``positions`` (m), with thickness per face and, with the
+    ``field`` of the state (:meth:`~compas_pneuform.materialise.MaterialiseProblem.tension_field`),
+    per face its tension-field ``state`` (taut / wrinkled / slack), ``wrinkle_direction`` (unit,
+    inflated configuration; zero unless wrinkled) and principal ``stress`` (Pa)."""
     mesh = Mesh()
     tri = problem.tri
     fixed = set(problem.fixed.tolist())
@@ -84,6 +97,9 @@ def membrane_mesh(problem, positions, res, keys, deviation=None):
         attr = {"source_face": f, "thickness": float(res.thickness[f]), "relative_thickness": float(res.relative_thickness[f])}
         if res.labels is not None:
             attr["group"] = int(res.labels[f])
+        if field is not None:
+            attr.update({"state": STATES[int(field["state"][t])], "wrinkle_direction": field["wrinkle_direction"][t].tolist(),
+                         "stress": field["stress"][t].tolist()})
         mesh.add_face([int(a), int(b), int(c)], fkey=t, **attr)
     mesh.attributes.update({"r": res.r, "pressure": res.pressure, "concrete": problem.concrete,
                             "area_load": problem.area_load, "units": "SI (m, N, Pa)"})
@@ -95,14 +111,18 @@ def pipeline_meshes(result):
     ``materialise_inflated``, ``grouped_rest``, ``grouped_inflated``."""
     problem, keys = result.problem, result.fit.keys
     meshes = {"fit": fit_mesh(result.fit)}  # in metres, as the others
+    fields = result.fields or {}
     for tag, res in (("materialise", result.materialise.result), ("grouped", result.grouped.result)):
-        meshes[tag + "_rest"] = membrane_mesh(problem, res.rest_vertices, res, keys)
-        meshes[tag + "_inflated"] = membrane_mesh(problem, res.vertices, res, keys, deviation=problem.distance_all(res.vertices))
+        field = fields.get(tag)
+        meshes[tag + "_rest"] = membrane_mesh(problem, res.rest_vertices, res, keys, field=field)
+        meshes[tag + "_inflated"] = membrane_mesh(problem, res.vertices, res, keys, deviation=problem.distance_all(res.vertices),
+                                                  field=field)
     return meshes
 
 
-def write_vtu(path, problem, res, deviation_all, scale=1.0):
-    """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point.
+def write_vtu(path, problem, res, deviation_all, scale=1.0, field=None):
+    """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point;
+    with ``field`` also the tension-field ``state`` (0 taut, 1 wrinkled, 2 slack) and ``wrinkle_direction`` per cell.
 
     Points, deviation and displacement in units of ``scale`` metres (the scene's unit); thickness_m in m.
     The cables of a hybrid materialisation are a second block of ``line`` cells with their force
@@ -116,12 +136,16 @@ def write_vtu(path, problem, res, deviation_all, scale=1.0):
     }
     if res.labels is not None:
         cell_data["group"] = [res.labels[tri.face].astype(np.int64)]
+    if field is not None:
+        cell_data["state"] = [np.asarray(field["state"], dtype=np.int64)]
+        cell_data["wrinkle_direction"] = [np.asarray(field["wrinkle_direction"], dtype=float)]
     cells = [("triangle", tri.triangles.astype(np.int64))]
     if len(problem.cables) and res.cable_forces is not None:
         m, T = len(problem.cables), len(tri.triangles)
         cells.append(("line", problem.cables.astype(np.int64)))
         for name, values in list(cell_data.items()):
-            fill = np.full(m, -1, dtype=np.int64) if values[0].dtype.kind == "i" else np.full(m, np.nan)
+            shape = (m,) + values[0].shape[1:]
+            fill = np.full(shape, -1, dtype=np.int64) if values[0].dtype.kind == "i" else np.full(shape, np.nan)
             values.append(fill)
         for name, values in (("cable_force", res.cable_forces), ("cable_EA", res.cable_EA),
                              ("cable_rest_length", res.cable_rest_length), ("cable_strain", res.cable_strain)):
@@ -159,7 +183,15 @@ def write_figures(result, path):
                             cables=cables, cable_forces=grp.cable_forces)
     plotting.plot_deviation(path("fig_deviation.png"), vertices=grp.vertices[:n], faces=faces,
                             deviation=grp.deviation, span=result.span, cables=cables, cable_forces=grp.cable_forces)
-    return {"fig_" + name: "fig_{}.png".format(name) for name in ("forcedensities", "thickness", "grouped", "deviation")}
+    names = ["forcedensities", "thickness", "grouped", "deviation"]
+    field = (result.fields or {}).get("grouped")
+    if field is not None:
+        plotting.plot_wrinkling(path("fig_wrinkling.png"), vertices=grp.vertices, triangles=result.problem.tri.triangles,
+                                state=field["state"], direction=field["wrinkle_direction"],
+                                title="Grouped membrane: wrinkled {:.1%}, slack {:.1%} of the area".format(
+                                    field["wrinkled_area_ratio"], field["slack_area_ratio"]))
+        names.append("wrinkling")
+    return {"fig_" + name: "fig_{}.png".format(name) for name in names}
 
 
 def write_pipeline(result, outdir):
@@ -175,7 +207,7 @@ def write_pipeline(result, outdir):
         files[stem] = stem + ".json"
     grp = result.grouped.result
     write_vtu(path("grouped.vtu"), result.problem, grp, result.problem.distance_all(grp.vertices),
-              scale=result.scene.length_scale)
+              scale=result.scene.length_scale, field=(result.fields or {}).get("grouped"))
     files["vtu"] = "grouped.vtu"
     io.write_json_atomic(result.cables.to_data(result.fit.keys), path("cables.json"), inputs=inputs)
     files["cables"] = "cables.json"

@@ -111,7 +111,8 @@ class MaterialiseSettings(Settings):
     ``strain_bounds`` of c = 1/r - 1; ``deviation_tol`` a fraction of the span; ``rest_bound`` a
     multiple of (initial strain x mean edge length); ``cable_EA`` N (of the cable-net alternative);
     ``target_ratio`` the fraction of the span within which a stage's max deviation ``met`` the
-    target (reports' ``met``).
+    target (reports' ``met``); ``taut_weight`` the weight of the taut penalty and ``taut_pretension``
+    (Pa) its pretension (see :mod:`compas_pneuform.materialise.problem`).
 
     Hybrid materialisation (membrane + cables, :mod:`compas_pneuform.materialise.hybrid`):
     ``edge_cables`` (true: every free boundary edge is a cable) and ``crease_cables`` (true: every
@@ -154,6 +155,8 @@ class MaterialiseSettings(Settings):
     cable_sizes: int = 3
     cable_strain: float = 0.005
     cable_safety_factor: float = 2.5
+    taut_weight: float = 1000.0
+    taut_pretension: float = 1.0e4
 
     def validate(self):
         if not self.target_ratio > 0:
@@ -179,3 +182,7 @@ class MaterialiseSettings(Settings):
             raise SceneError("settings.materialise.rest: expected 'free' or 'scaled', got {!r}".format(self.rest))
         if self.method not in ("adjoint", "ga"):
             raise SceneError("settings.materialise.method: expected 'adjoint' or 'ga', got {!r}".format(self.method))
+        if self.taut_weight < 0:
+            raise SceneError("settings.materialise.taut_weight: expected >= 0, got {!r}".format(self.taut_weight))
+        if self.taut_pretension < 0:
+            raise SceneError("settings.materialise.taut_pretension: expected >= 0 Pa, got {!r}".format(self.taut_pretension))

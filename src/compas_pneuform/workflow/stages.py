@@ -101,6 +101,7 @@ class SimulateStage:
     result: Any
     cables: Any
     time_s: float
+    field: Any = None  # tension field, principal stresses (Pa) and strains per triangle
 
     @property
     def mesh(self):
@@ -141,6 +142,7 @@ class MaterialiseStage:
     time_s: float
     repair: Any = None
     cables: Any = None
+    initial_field: Any = None  # tension field of the initial design (MaterialiseProblem.tension_field)
 
 
 @dataclass
@@ -179,6 +181,7 @@ class PipelineResult:
     grouped: GroupStage
     cables: Any
     time_s: float
+    fields: Any = None  # tension field per FEM stage ("initial", "materialise", "grouped")
 
     @property
     def span(self):
