@@ -1,0 +1,234 @@
+"""Hybrid materialisation (membrane + cables): cord catalogue, cable selection, the adjoint gradient
+with respect to the cables' rest lengths, and the pipeline on a cross vault standing on its corners."""
+
+import itertools
+import json
+import time
+
+import meshio
+import numpy as np
+import pytest
+
+from compas_pneuform.errors import InputError, SceneError
+from compas_pneuform.fem.membrane import MembraneModel
+from compas_pneuform.materialise import MaterialiseProblem, initial_materialisation
+from compas_pneuform.materialise.catalogue import (CATALOGUE, group_cords, required_cord, rest_length_for_force)
+from compas_pneuform.materialise.hybrid import membrane_share, select_cables, size_cables
+from compas_pneuform.scene import Scene
+from compas_pneuform.workflow.compute import fit_stage, run_pipeline
+from compas_pneuform.workflow.export import write_pipeline
+from compas_pneuform.workflow.settings import MaterialiseSettings
+
+
+def cross_vault_scene(n=6, **settings):
+    """A cross vault made with compas_tna, standing on its 4 corners with its 4 arches free; the
+    scene of issue 14 (1000 Pa, 2 cm of concrete at 1600 kg/m^3, E = 50 MPa, nu = 0.38, t0 = 1 mm)."""
+    diagrams = pytest.importorskip("compas_tna.diagrams")
+    equilibrium = pytest.importorskip("compas_tna.equilibrium")
+    form = diagrams.FormDiagram.create_cross(x_span=(0.0, 10.0), y_span=(0.0, 10.0), n=n, supports="corners")
+    equilibrium.vertical_from_zmax(form, 3.0, kmax=200)
+    effects = [{"type": "pressure", "pressure": 1000.0}, {"type": "concrete", "thickness": 0.02, "density": 1600.0}]
+    return Scene(target=form, supports="mesh", effects=effects, material={"E": 5.0e7, "nu": 0.38, "thickness": 1.0e-3},
+                 materials=3, settings={"materialise": settings})
+
+
+# -- catalogue ----------------------------------------------------------------------------------
+
+
+def test_catalogue_matches_the_standard_table():
+    # EN 12385-4, 6x36WS-IWRC, grade 1770: minimum breaking force of the 8 mm and 20 mm ropes (kN, rounded)
+    mbf = {c.diameter: c.breaking_load for c in CATALOGUE}
+    assert mbf[0.008] / 1e3 == pytest.approx(40.3, abs=0.05)
+    assert mbf[0.020] / 1e3 == pytest.approx(252.0, abs=0.5)
+    assert all(a.EA < b.EA and a.breaking_load < b.breaking_load for a, b in zip(CATALOGUE, CATALOGUE[1:]))
+
+
+def test_required_cord_is_the_thinnest_that_carries_the_force():
+    F = 30.0e3
+    i = required_cord(F, strain=0.005, safety_factor=2.5)
+    c = CATALOGUE[i]
+    assert c.working_load(2.5) >= F and c.EA * 0.005 >= F
+    p = CATALOGUE[i - 1]
+    assert p.working_load(2.5) < F or p.EA * 0.005 < F
+    with pytest.raises(InputError, match="exceeds the strongest cord"):
+        required_cord(1e9)
+
+
+def test_rest_length_reproduces_the_force_of_the_fem_cable():
+    # one cable between two fixed points 2 m apart: the C++ element's force at the computed rest length
+    length, EA = 2.0, 2.9e6
+    for F in (0.0, 5.0e3, 60.0e3):
+        l0 = float(rest_length_for_force(length, F, EA))
+        model = MembraneModel(rest_vertices=[[0, 0, 0], [length, 0, 0]], triangles=None, fixed=[0, 1], E=1.0, nu=0.0,
+                              cables=[[0, 1]])
+        forces = model.cable_forces([[0, 0, 0], [length, 0, 0]], cable_EA=EA, cable_rest_length=max(l0, 1e-12))
+        assert forces[0] == pytest.approx(F, rel=1e-10, abs=1e-6)
+
+
+def test_group_cords_is_the_cheapest_partition():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        req = rng.integers(0, 12, size=9)
+        L = rng.uniform(0.5, 3.0, size=9)
+        for k in (1, 2, 3):
+            got = group_cords(req, L, k)
+            assert np.all(got >= req) and len(set(got)) <= k
+            cost = lambda a: sum(CATALOGUE[s].area * l for s, l in zip(a, L))  # noqa: E731
+            sizes = sorted(set(req))
+            best = np.inf  # brute force: every choice of at most k offered sizes among the required ones
+            for m in range(1, k + 1):
+                for offer in itertools.combinations(sizes, m):
+                    if max(offer) < max(sizes):
+                        continue
+                    best = min(best, cost([min(o for o in offer if o >= r) for r in req]))
+            assert cost(got) == pytest.approx(best, rel=1e-12)
+
+
+# -- selection and settings ---------------------------------------------------------------------
+
+
+def grid(n=3):
+    V = np.array([[i, j, 0.0] for j in range(n + 1) for i in range(n + 1)], dtype=float)
+    idx = lambda i, j: j * (n + 1) + i  # noqa: E731
+    F = [[idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)] for j in range(n) for i in range(n)]
+    E = sorted({tuple(sorted((f[a], f[(a + 1) % 4]))) for f in F for a in range(4)})
+    return V, F, np.array(E)
+
+
+def test_selection_free_edges_creases_and_key_lists():
+    V, F, E = grid(3)
+    keys = ["v{}".format(i) for i in range(len(V))]
+    fixed = [0, 3, 12, 15]
+    forces = np.full(len(E), 100.0)
+    crease = int(np.flatnonzero((E == [5, 6]).all(axis=1))[0])
+    forces[crease] = 1.0e5  # above E t c w = 5e7 * 1e-3 * 0.25 * 1 m = 12.5 kN
+    rows, kind = select_cables(vertices=V, faces=F, edges=E, forces=forces, fixed=fixed, keys=keys, E=5e7,
+                               thickness_max=1e-3, strain_max=0.25)
+    rim = [j for j, (u, v) in enumerate(E) if {u, v} <= set(range(16)) - {5, 6, 9, 10}
+           and (V[u][0] == V[v][0] in (0, 3) or V[u][1] == V[v][1] in (0, 3))]
+    assert sorted(rows) == sorted(rim + [crease])
+    assert kind.count("crease") == 1 and kind.count("edge") == 12
+    rows, kind = select_cables(vertices=V, faces=F, edges=E, forces=forces, fixed=fixed, keys=keys, E=5e7,
+                               thickness_max=1e-3, strain_max=0.25, edge_cables=[["v0", "v1", "v2"]], crease_cables=False)
+    assert sorted(map(tuple, E[rows])) == [(0, 1), (1, 2)] and kind == ["given", "given"]
+    with pytest.raises(SceneError, match="settings.materialise.edge_cables.*'v9'.*'v0'"):
+        select_cables(vertices=V, faces=F, edges=E, forces=forces, fixed=fixed, keys=keys, E=5e7, thickness_max=1e-3,
+                      strain_max=0.25, edge_cables=[["v9", "v0"]])
+    with pytest.raises(SceneError, match="'nope'"):
+        select_cables(vertices=V, faces=F, edges=E, forces=forces, fixed=fixed, keys=keys, E=5e7, thickness_max=1e-3,
+                      strain_max=0.25, crease_cables=[["nope", "v0"]])
+
+
+def test_settings_are_checked_with_their_key():
+    scene = Scene(settings={"materialise": {"edge_cables": [[0, 1, 2]], "crease_cables": False, "cable_sizes": 2}})
+    s = MaterialiseSettings.from_scene(scene)
+    assert s.edge_cables == [[0, 1, 2]] and s.crease_cables is False and s.cable_sizes == 2
+    for bad in ({"edge_cables": "yes"}, {"cable_sizes": 0}, {"cable_strain": 0.5}, {"cable_safety_factor": 0.5}):
+        with pytest.raises(SceneError, match="settings.materialise." + next(iter(bad))):
+            MaterialiseSettings.from_scene(Scene(settings={"materialise": bad}))
+
+
+# -- the adjoint gradient w.r.t. the cables' rest lengths -----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    return fit_stage(cross_vault_scene(n=4))
+
+
+def test_gradient_wrt_cable_rest_lengths(fitted):
+    fit, mat = fitted, {"E": 5.0e7, "nu": 0.38, "thickness": 1.0e-3}
+    rows, kind = select_cables(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces, fixed=fit.fixed,
+                               keys=fit.keys, E=mat["E"], thickness_max=1.2e-3, strain_max=0.25)
+    assert kind.count("edge") == 16  # the four free arches
+    sel = size_cables(rows, kind, vertices=fit.vertices, edges=fit.edges, forces=fit.forces)
+    share = membrane_share(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces, rows=rows)
+    init = initial_materialisation(share, target_vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
+                                   fixed=fit.fixed, E=mat["E"], thickness=mat["thickness"],
+                                   network_vertices=fit.fitted_vertices)
+    pb = MaterialiseProblem(target_vertices=fit.vertices, faces=fit.faces, fixed=fit.fixed, E=mat["E"], nu=mat["nu"],
+                            thickness=mat["thickness"], area_load=fit.scene.area_load, cables=sel.edges, cable_EA=sel.EA,
+                            cable_rest_length=sel.rest_lengths, tol=1e-12)
+    tau, c, p = init.relative_thickness, init.strain, fit.scene.pressure
+    ev = pb.evaluate(tau, c, p, norm=8.0)
+    x, params = pb.state
+    g = ev.grad_cable_rest_length
+    assert g.shape == (len(rows),)
+    for j in range(0, len(rows), 3):
+        h = 1e-6 * sel.rest_lengths[j]
+        f = []
+        for s in (1.0, -1.0):
+            l0 = sel.rest_lengths.copy()
+            l0[j] += s * h
+            pb.warm_start(x, params)
+            f.append(pb.evaluate(tau, c, p, norm=8.0, gradient=False, cable_rest_length=l0).objective)
+        fd = (f[0] - f[1]) / (2 * h)
+        assert g[j] == pytest.approx(fd, rel=1e-6, abs=1e-6 * np.abs(g).max())
+
+
+# -- the pipeline on the cross vault ------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def cross_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cross")
+    start = time.perf_counter()
+    result = run_pipeline(cross_vault_scene(n=8))
+    elapsed = time.perf_counter() - start
+    report = write_pipeline(result, out)
+    return result, report, out, elapsed
+
+
+def test_cross_vault_cables_are_the_free_arches(cross_run):
+    result, report, out, elapsed = cross_run
+    hybrid = report["cables"]["hybrid"]
+    assert hybrid["edge"] == 32  # 4 arches of 8 edges
+    assert len(hybrid["sizes"]) <= 3 and sum(s["count"] for s in hybrid["sizes"]) == hybrid["count"]
+    grouped = result.grouped.result
+    for j in hybrid["overloaded"]:  # flagged exactly when above the working load
+        assert grouped.cable_forces[j] > CATALOGUE[int(result.grouped.cords[j])].working_load(2.5)
+    assert hybrid["utilisation_max"] == pytest.approx(max(
+        F / CATALOGUE[int(c)].working_load(2.5) for F, c in zip(grouped.cable_forces, result.grouped.cords)))
+
+
+@pytest.mark.xfail(strict=True, reason="issue 14 acceptance not reached yet: the grouped stage stops at its iteration "
+                                       "limit (not converged) and the run takes longer than 3 minutes here")
+def test_cross_vault_on_four_corners_materialises(cross_run):
+    result, report, out, elapsed = cross_run
+    grouped = result.grouped.result
+    assert grouped.max_deviation / result.span <= 0.005
+    for stage in ("fit", "materialise", "grouped"):
+        assert report[stage]["converged"], (stage, report[stage].get("message"))
+    assert elapsed < 180.0
+
+
+@pytest.mark.xfail(strict=True, reason="issue 14 acceptance not reached yet: the optimised cable rest lengths leave "
+                                       "part of the boundary force to the membrane strip beside the cable")
+def test_edge_cable_force_is_the_fitted_boundary_force(cross_run):
+    result, report, out, elapsed = cross_run
+    sel, grouped = result.materialise.cables, result.grouped.result
+    edge = np.array([k == "edge" for k in sel.kind])
+    fitted = result.fit.forces[sel.edge_index[edge]]
+    fem = grouped.cable_forces[edge]
+    assert np.all(np.abs(fem / fitted - 1.0) <= 0.05)
+
+
+def test_cable_outputs(cross_run):
+    result, report, out, elapsed = cross_run
+    for key in ("EA", "count", "total_rest_length", "strain_max"):  # the cable-net alternative stays
+        assert key in report["cables"]
+    assert json.load(open(out / "cables.json"))["cables"]
+    records = json.load(open(out / "edge_cables.json"))["cables"]
+    grouped = result.grouped.result
+    assert len(records) == report["cables"]["hybrid"]["count"] == len(grouped.cable_forces)
+    keys = set(result.fit.keys)
+    for r, F, l0, EA in zip(records, grouped.cable_forces, grouped.cable_rest_length, grouped.cable_EA):
+        assert set(r["vertices"]) <= keys and r["force"] == F and r["rest_length"] == l0 and r["EA"] == EA
+        e = (r["length"] ** 2 - l0**2) / (2 * l0**2)  # the element's law (smoothed for 0 < e < 1e-5)
+        if e <= 0.0:
+            assert F == 0.0
+        elif e >= 1e-5:
+            assert F == pytest.approx(EA * e * r["length"] / l0, rel=1e-9)
+    m = meshio.read(str(out / "grouped.vtu"))
+    assert np.array_equal(m.cells_dict["line"], result.problem.cables)
+    assert np.allclose(m.cell_data_dict["cable_force"]["line"], grouped.cable_forces)
