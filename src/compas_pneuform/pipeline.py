@@ -12,6 +12,9 @@
 ``grouped.vtu``                 inflated grouped membrane for ParaView: thickness and group per
                                 cell, deviation and displacement per point
 ``cables.json``                 the cable-net alternative: unstressed length per cable
+``edge_cables.json``            hybrid materialisation (with cables): per cable its vertex keys,
+                                kind, cord size, EA, rest length, force, strain and utilisation
+                                (also line cells of ``grouped.vtu``, lines in the figures)
 ``fig_forcedensities.png``      the paper's figures 3-6: fitted force densities and reactions,
 ``fig_thickness.png``           optimised thickness, grouped thickness,
 ``fig_grouped.png``             deviation of the grouped membrane from the target
