@@ -37,7 +37,7 @@ from compas_pneuform.workflow.compute import run_pipeline
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 FIELDS = ("time_s", "fem_s", "fdm_s", "evaluations", "fdm_solves", "fdm_newton", "fdm_factorisations",
-          "kkt_factorisations", "fdm_failed", "fem_solves",
+          "kkt_factorisations", "fdm_failed", "fdm_failed_factorisations", "fem_solves",
           "fem_newton", "factorisations", "fem_failed", "continuations", "continuation_solves", "cold_starts",
           "adjoints")
 
@@ -97,11 +97,12 @@ def instrumented(profile):
         return out
 
     def f_solve(self, *args, **kwargs):
-        t = time.perf_counter()
+        t, lu = time.perf_counter(), profile.count["fdm_factorisations"]
         try:
             res = fdm_solve(self, *args, **kwargs)
         except Exception:
             profile.add("fdm_failed")
+            profile.add("fdm_failed_factorisations", profile.count["fdm_factorisations"] - lu)
             raise
         finally:
             profile.add("fdm_s", time.perf_counter() - t)
@@ -162,7 +163,7 @@ def profile_level(scene0, level):
 
 
 def table(profile, level, faces, ntri):
-    head = ("| level | stage | time s | FEM s | FDM s | evals | FDM solves | FDM Newton | FDM LU | fit KKT LU "
+    head = ("| level | stage | time s | FEM s | FDM s | evals | FDM solves | FDM Newton | FDM LU | FDM failed (LU) | fit KKT LU "
             "| FEM solves | FEM Newton "
             "| factorisations | FEM failed | continuations (solves) | cold starts | adjoints | max dev m |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
@@ -170,15 +171,17 @@ def table(profile, level, faces, ntri):
     for label, c, extra in profile.segments:
         for k in FIELDS:
             tot[k] += c[k]
-        lines.append("| {} | {} | {:.1f} | {:.1f} | {:.1f} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} ({}) | {} | {} | {} |".format(
+        lines.append("| {} | {} | {:.1f} | {:.1f} | {:.1f} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} ({}) | {} | {} | {} |".format(
             level, label, c["time_s"], c["fem_s"], c["fdm_s"], c["evaluations"], c["fdm_solves"], c["fdm_newton"],
-            c["fdm_factorisations"], c["kkt_factorisations"],
+            c["fdm_factorisations"], "{} ({})".format(c["fdm_failed"], c["fdm_failed_factorisations"]),
+            c["kkt_factorisations"],
             c["fem_solves"], c["fem_newton"], c["factorisations"], c["fem_failed"], c["continuations"],
             c["continuation_solves"], c["cold_starts"], c["adjoints"], extra))
     c = tot
-    lines.append("| {} | **total** ({} faces, {} FEM triangles) | {:.1f} | {:.1f} | {:.1f} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} ({}) | {} | {} | |".format(
+    lines.append("| {} | **total** ({} faces, {} FEM triangles) | {:.1f} | {:.1f} | {:.1f} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} ({}) | {} | {} | |".format(
         level, faces, ntri, c["time_s"], c["fem_s"], c["fdm_s"], c["evaluations"], c["fdm_solves"], c["fdm_newton"],
-        c["fdm_factorisations"], c["kkt_factorisations"],
+        c["fdm_factorisations"], "{} ({})".format(c["fdm_failed"], c["fdm_failed_factorisations"]),
+        c["kkt_factorisations"],
         c["fem_solves"], c["fem_newton"], c["factorisations"], c["fem_failed"], c["continuations"],
         c["continuation_solves"], c["cold_starts"], c["adjoints"]))
     return "\n".join(lines), tot

@@ -52,7 +52,7 @@ def outer_loop(problem, s, sbounds, maxiter, tol, after_iteration, fsmall, gtol,
         for k in range(HALVINGS + 1):
             st = s0 + 0.5 ** k * (s1 - s0)
             try:
-                res, _ = problem.solve(np.exp(st))
+                res, _ = problem.trial(np.exp(st))
             except (NoEquilibriumError, ConvergenceError):
                 problem.warm_start(x0)
                 continue
@@ -159,8 +159,9 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
     ax = np.arange(3)
     s = np.clip(s, sbounds[0], sbounds[1])
 
-    def evaluate(s):
-        res, state = problem.solve(np.exp(np.minimum(s, 700.0)))  # exp(700) ~ 1e304: no overflow
+    def evaluate(s, trial=False):
+        q = np.exp(np.minimum(s, 700.0))  # exp(700) ~ 1e304: no overflow
+        res, state = problem.trial(q) if trial else problem.solve(q)
         return state, model.residual(res.vertices[free])
 
     Jx = model.J
@@ -231,7 +232,7 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
                 xp[free] += dx.reshape(-1, 3)
                 problem.warm_start(xp)  # the linearised equilibrium predicts the new state: warm start
                 try:
-                    state_n, r_n = evaluate(snew)
+                    state_n, r_n = evaluate(snew, trial=True)  # a step without equilibrium fails fast
                     fn = float(r_n @ r_n)
                 except (NoEquilibriumError, ConvergenceError):
                     problem.warm_start(state.x)

@@ -59,6 +59,18 @@ class FitProblem:
         self.x = res.vertices
         return res, state
 
+    def trial(self, q):
+        """:meth:`solve` of a trial step: Newton from the warm start (and once from the linear
+        solution) without load continuation, so that a step beyond the load ceiling of its force
+        densities fails in a few Newton iterations instead of a continuation down to the ceiling.
+        Raises :class:`~compas_pneuform.errors.ConvergenceError` (or ``NoEquilibriumError``) then;
+        a step that converges gives the same equilibrium as :meth:`solve`."""
+        keep, self.continuation = self.continuation, False
+        try:
+            return self.solve(q)
+        finally:
+            self.continuation = keep
+
     def closest(self, x):
         """Closest points S (nf, 3) of the free vertices: on the target surface, or the target vertices."""
         free = self.data.free
