@@ -344,7 +344,7 @@ def test_simulate_scene_with_an_edge_cable():
     index = {k: i for i, k in enumerate(keys)}
     fixed = sorted(index[k] for k in scene.supports)
     pairs = [[index[edge[i]], index[edge[i + 1]]] for i in range(n)]
-    model = MembraneModel(rest_vertices=V, triangles=T, fixed=fixed, E=5e7, nu=0.3, cables=pairs)
+    model = MembraneModel(rest_vertices=V, triangles=T, fixed=fixed, E=5e7, nu=0.3, cables=pairs, wrinkling=True)
     res = model.solve(thickness=1e-3, pressure=1000.0, cable_EA=2e6, cable_rest_length=total / n)
     assert np.allclose(cab["cables"][0]["forces"], res.cable_forces, rtol=1e-9)
     assert cab["max_force"] == pytest.approx(res.cable_forces.max(), rel=1e-9)

@@ -1,6 +1,7 @@
 """Wrinkling in the pipeline: the taut penalty and its exact derivatives, the materialisation's
 adjoint gradient with the tension-field membrane, and the tension-field / utilisation reports."""
 
+import meshio
 import numpy as np
 import pytest
 from compas.datastructures import Mesh
@@ -9,7 +10,10 @@ from compas_pneuform import api
 from compas_pneuform import materialise as mt
 from compas_pneuform.errors import SceneError
 from compas_pneuform.fem.membrane import MembraneModel
+from compas_pneuform.materialise.optimise import _result
+from compas_pneuform.plotting import plot_wrinkling
 from compas_pneuform.scene import Scene
+from compas_pneuform.workflow import export
 from compas_pneuform.workflow.settings import MaterialiseSettings
 
 
@@ -102,7 +106,6 @@ def test_adjoint_gradient_with_wrinkling_and_the_taut_penalty_matches_central_di
             e[j] = 1.0
             e = e.reshape(off.shape)
             checks.append((ev.grad_rest.flat[j], central(lambda s: f(o=off + s * e), 0.0, 1e-6)))
-    print([(a, fd, a / fd - 1) for a, fd in checks])
     for analytic, fd in checks:
         assert analytic == pytest.approx(fd, rel=1e-6)
 
@@ -157,3 +160,32 @@ def test_taut_material_keys_and_settings_are_checked():
     scene.settings = {"materialise": {"taut_weight": -1.0}}
     with pytest.raises(SceneError, match="settings.materialise.taut_weight"):
         MaterialiseSettings.from_scene(scene)
+
+
+def test_tension_field_in_the_membrane_meshes_the_vtu_and_the_figure(tmp_path):
+    V, F, B = pillow()
+    pb = mt.MaterialiseProblem(target_vertices=V, faces=F, fixed=B, E=5e7, nu=0.38, thickness=2e-3, area_load=313.92,
+                               wrinkling=True)
+    tau = np.random.default_rng(3).uniform(0.3, 1.1, len(F))  # a design that wrinkles (as above)
+    res = _result(pb, tau, 0.01, 300.0, converged=True, iterations=0, nfev=1, t0=0.0, history=[], method="none",
+                  message="")
+    field = pb.tension_field(res.vertices, res.rest_vertices)
+    state = np.asarray(field["state"])
+    assert set(state.tolist()) >= {0, 1}  # taut and wrinkled triangles both present
+    # the area ratio is the rest area of the wrinkled triangles over the whole rest area
+    R = res.rest_vertices[pb.tri.triangles]
+    area = 0.5 * np.linalg.norm(np.cross(R[:, 1] - R[:, 0], R[:, 2] - R[:, 0]), axis=1)
+    assert field["wrinkled_area_ratio"] == pytest.approx(area[state == 1].sum() / area.sum(), rel=1e-12)
+    d = np.asarray(field["wrinkle_direction"])
+    assert np.allclose(np.linalg.norm(d[state == 1], axis=1), 1.0) and np.all(d[state != 1] == 0.0)
+    mesh = export.membrane_mesh(pb, res.vertices, res, list(range(pb.n)), field=field)
+    names = [mesh.face_attribute(t, "state") for t in mesh.faces()]
+    assert names == [export.STATES[s] for s in state]
+    path = tmp_path / "m.vtu"
+    export.write_vtu(str(path), pb, res, pb.distance_all(res.vertices), field=field)
+    back = meshio.read(str(path))
+    assert np.array_equal(back.cell_data["state"][0], state)
+    assert np.allclose(back.cell_data["wrinkle_direction"][0], d)
+    png = tmp_path / "fig_wrinkling.png"
+    plot_wrinkling(str(png), vertices=res.vertices, triangles=pb.tri.triangles, state=state, direction=d)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
