@@ -35,6 +35,7 @@ Subdivision keeps the supports: original vertices keep their flags; a new vertex
 """
 
 import csv
+import io as io_text
 import inspect
 import json
 import os
@@ -438,9 +439,12 @@ def _fmt(value):
 
 def to_csv(rows):
     """The rows as CSV text (columns :data:`COLUMNS`; floats written exactly, with ``repr``)."""
-    lines = [",".join(COLUMNS)]
-    lines += [",".join(_fmt(row.get(c)) for c in COLUMNS) for row in rows]
-    return "\n".join(lines) + "\n"
+    out = io_text.StringIO()
+    writer = csv.writer(out, lineterminator="\n")  # quotes a field with a comma (an error message)
+    writer.writerow(COLUMNS)
+    for row in rows:
+        writer.writerow([_fmt(row.get(c)) for c in COLUMNS])
+    return out.getvalue()
 
 
 def read_csv(path):
