@@ -311,6 +311,8 @@ def make_scene(*, target, supports=None, pressure=None, concrete_thickness=None,
 def deviation_colors(values, vmax=None):
     """Colours from blue (0) over yellow to red (``vmax``, default the largest value).
 
+    The deviation map of :mod:`compas_pneuform.colors` (None or NaN: grey).
+
     Parameters
     ----------
     values : sequence of float
@@ -327,15 +329,9 @@ def deviation_colors(values, vmax=None):
     >>> [c.hex for c in deviation_colors([0.0, 0.5, 1.0])]
     ['#0000ff', '#ffff00', '#ff0000']
     """
-    from compas.colors import Color
-    from compas.colors import ColorMap
+    from compas_pneuform import colors
 
-    values = [float(v) for v in values]
-    top = float(vmax) if vmax else max(values + [0.0])
-    cmap = ColorMap.from_three_colors(Color.blue(), Color.yellow(), Color.red())
-    if top <= 0:
-        return [cmap(0.0) for _ in values]
-    return [cmap(min(max(v / top, 0.0), 1.0)) for v in values]
+    return colors.deviation_colors(values, vmax)
 
 
 def to_rhino_mesh(mesh, vertexcolors=None):
