@@ -164,3 +164,14 @@ def test_formwork_mesh_round_trip_and_errors(tmp_path):
     with pytest.raises(ValueError, match="color_by"):
         CompasScene().add(drawing.FormworkMesh.from_mesh(bare), color_by="stress")
     assert math.isclose(back.vertex_attribute(1, "deviation"), 0.01)
+
+
+def test_formwork_mesh_object_survives_a_saved_compas_scene():
+    import compas
+
+    scene = CompasScene()
+    obj = scene.add(drawing.FormworkMesh.from_mesh(result_mesh()), color_by="deviation", vmax=0.04)
+    back = compas.json_loads(compas.json_dumps(scene)).objects[0]
+    assert type(back) is drawing.FormworkMeshObject and back.color_by == "deviation" and back.vmax == 0.04
+    assert rgb(back.vertexcolor[2]) == rgb(obj.vertexcolor[2]) == (1.0, 1.0, 0.0)   # 0.02 m of 0.04 m
+    assert back.legend[-1][0] == "0.04 m"

@@ -13,6 +13,7 @@ import compas
 import numpy as np
 import pytest
 from compas.data import Data
+from compas.scene import SceneObject
 
 import compas_pneuform
 from compas_pneuform import ghpython
@@ -23,13 +24,20 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.path.join(ROOT, "data")
 
 
+#: Modules that import only inside Rhino (scene objects on compas_rhino's); they define no Data class.
+RHINO_ONLY = {"compas_pneuform.interop._rhinoscene"}
+
+
 def data_classes():
     """Every compas.data.Data subclass defined in compas_pneuform (found by walking the package)."""
     found = {}
     for _, name, _ in pkgutil.walk_packages(compas_pneuform.__path__, prefix="compas_pneuform."):
+        if name in RHINO_ONLY:
+            continue
         module = importlib.import_module(name)
         for _, cls in inspect.getmembers(module, inspect.isclass):
-            if issubclass(cls, Data) and cls.__module__.startswith("compas_pneuform"):
+            # scene objects serialise only inside a compas.scene.Scene (tests/test_colors.py)
+            if issubclass(cls, Data) and not issubclass(cls, SceneObject) and cls.__module__.startswith("compas_pneuform"):
                 found[cls.__module__ + "." + cls.__qualname__] = cls
     return [found[k] for k in sorted(found)]
 

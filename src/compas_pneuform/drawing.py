@@ -108,6 +108,8 @@ class FormworkMeshObject(MeshObject):
     def __init__(self, color_by="deviation", vmin=None, vmax=None, **kwargs):
         super(FormworkMeshObject, self).__init__(**kwargs)
         self.color_by = color_by
+        self.vmin = vmin
+        self.vmax = vmax
         self.legend = []
         if color_by is None:
             return
@@ -130,6 +132,14 @@ class FormworkMeshObject(MeshObject):
         else:
             self.edgecolor = mapping
             self.show_edges = True
+
+
+    @property
+    def settings(self):
+        """The mesh object's settings and ``color_by``, ``vmin``, ``vmax`` (kept when a compas Scene is saved)."""
+        settings = super(FormworkMeshObject, self).settings
+        settings.update(color_by=self.color_by, vmin=self.vmin, vmax=self.vmax)
+        return settings
 
 
 @plugin(category="factories", pluggable_name="register_scene_objects")
