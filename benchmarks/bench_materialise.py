@@ -31,7 +31,7 @@ def main(argv=None):
     from compas_pneuform import api
     from compas_pneuform import materialise as mt
     from compas_pneuform.pipeline import DEFAULTS
-    from compas_pneuform.scene import Scene
+    from compas_pneuform.scene import FormworkScene
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scene", default=os.path.join(HERE, "..", "data", "barrel_vault.scene.json"))
@@ -40,7 +40,7 @@ def main(argv=None):
     p.add_argument("--maxiter", type=int, default=300, help="L-BFGS-B iterations")
     args = p.parse_args(argv)
 
-    scene = Scene.from_json(args.scene)
+    scene = FormworkScene.from_json(args.scene)
     material = dict(mt.STANDARD_MEMBRANE, **(scene.material or {}))
     t = time.perf_counter()
     fitted, rep = api.fit(scene)

@@ -14,13 +14,13 @@ import sys
 
 from compas_pneuform import api
 from compas_pneuform import io
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 path = sys.argv[1] if len(sys.argv) > 1 else os.path.join(HERE, "..", "data", "rv_session.json")
 
 target = io.read_mesh(path)  # the ThrustDiagram; vertex attribute is_support from RhinoVAULT
-scene = Scene(target=target, supports="mesh",
+scene = FormworkScene(target=target, supports="mesh",
               effects=[{"type": "pressure", "pressure": 800.0},                     # Pa
                        {"type": "concrete", "thickness": 0.02, "density": 1600.0}],  # m, kg/m^3
               material={"E": 5.0e7, "nu": 0.38, "thickness": 0.002})              # Pa, -, m

@@ -13,12 +13,12 @@ import os
 import sys
 
 from compas_pneuform import pipeline
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 outdir = sys.argv[1] if len(sys.argv) > 1 else os.path.join("out", "barrel")
 
-scene = Scene.from_json(os.path.join(HERE, "..", "data", "barrel_vault.scene.json"))
+scene = FormworkScene.from_json(os.path.join(HERE, "..", "data", "barrel_vault.scene.json"))
 scene.settings = {
     "fit": {"maxiter": 50},
     "materialise": {

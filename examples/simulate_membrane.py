@@ -18,7 +18,7 @@ from compas.datastructures import Mesh
 from scipy.spatial import Delaunay
 
 from compas_pneuform import api
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 A, E, NU, T = 1.0, 1.0e6, 0.3, 1.0e-3  # m, Pa, -, m
 P = 1e-4 * E * T / A  # Pa
@@ -40,7 +40,7 @@ def disc(rings=14):
     return Mesh.from_vertices_and_faces(vertices.tolist(), triangles.tolist())
 
 
-scene = Scene(membrane=disc(), supports="boundary", effects=[{"type": "pressure", "pressure": P}],
+scene = FormworkScene(membrane=disc(), supports="boundary", effects=[{"type": "pressure", "pressure": P}],
               material={"E": E, "nu": NU, "thickness": T})
 mesh, report = api.simulate(scene)
 scene.to_json(sys.argv[1] if len(sys.argv) > 1 else os.path.join("out", "disc.scene.json"))

@@ -18,7 +18,7 @@ import numpy as np
 from compas.datastructures import Mesh
 
 from compas_pneuform import study
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 R, CENTRE = 2.0, [0.0, 0.0, -1.2]  # m
 outdir = sys.argv[1] if len(sys.argv) > 1 else os.path.join("out", "study_refinement")
@@ -34,7 +34,7 @@ def cap(n=2, a=1.0):
 
 
 if __name__ == "__main__":  # the study's worker processes import this file
-    scene = Scene(target=cap(), supports="boundary", effects=[{"type": "pressure", "pressure": 500.0}],
+    scene = FormworkScene(target=cap(), supports="boundary", effects=[{"type": "pressure", "pressure": 500.0}],
                   material={"E": 5e7, "nu": 0.38, "thickness": 0.002}, materials=2)
     result = study.run(scene, outdir, workers=2, title="spherical cap", sweeps={"resolution": ["level", [1, 2]]},
                        reference={"sphere": CENTRE + [R]}, quick=True)

@@ -9,7 +9,7 @@ from compas.datastructures import Mesh
 from compas_pneuform import api
 from compas_pneuform.discrete.triangulation import triangulate
 from compas_pneuform.errors import SceneError
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 
 def grid_mesh(n, size=1.0, keys_from=0, z=None):
@@ -52,7 +52,7 @@ def hanging_net(n=6, q=2.0, load=-3.0):
 
 def test_fit_recovers_an_independently_solved_hanging_net():
     target, loads, xyz, z, q = hanging_net()
-    scene = Scene(target=target, supports="boundary", effects=[{"type": "point_loads", "loads": loads}])
+    scene = FormworkScene(target=target, supports="boundary", effects=[{"type": "point_loads", "loads": loads}])
     mesh, report = api.fit(scene)
     assert list(mesh.vertices()) == list(target.vertices())
     assert report["converged"] and report["effects"] == ["point_loads"]
@@ -81,7 +81,7 @@ def test_fit_recovers_an_independently_solved_hanging_net():
 
 def test_fit_with_pressure_iterates_and_reports_it():
     target = grid_mesh(6, size=4.0, z=lambda x, y: 0.25 * np.sin(np.pi * x / 4) * np.sin(np.pi * y / 4))
-    scene = Scene(target=target, supports="boundary", effects=[{"type": "pressure", "pressure": 200.0}],
+    scene = FormworkScene(target=target, supports="boundary", effects=[{"type": "pressure", "pressure": 200.0}],
                   settings={"fit": {"maxiter": 30}})
     mesh, report = api.fit(scene)
     assert report["effects"] == ["pressure"]
@@ -94,7 +94,7 @@ def test_fit_with_pressure_iterates_and_reports_it():
 
 def test_fit_settings_are_checked():
     target, loads, *_ = hanging_net(3)
-    scene = Scene(target=target, supports="boundary", effects=[{"type": "point_loads", "loads": loads}],
+    scene = FormworkScene(target=target, supports="boundary", effects=[{"type": "point_loads", "loads": loads}],
                   settings={"fit": {"maxiterations": 3}})
     with pytest.raises(SceneError, match="settings.fit.maxiterations: unknown setting"):
         api.fit(scene)
@@ -120,7 +120,7 @@ def test_triangulate_keeps_orientation_and_owners():
 
 def flat_membrane_scene(effects, n=6, keys_from=50, **kwargs):
     membrane = grid_mesh(n, size=2.0, keys_from=keys_from)
-    return Scene(membrane=membrane, supports="boundary", effects=effects,
+    return FormworkScene(membrane=membrane, supports="boundary", effects=effects,
                  material={"E": 5.0e6, "nu": 0.38, "thickness": 0.001}, **kwargs)
 
 
@@ -171,8 +171,8 @@ def test_simulate_without_pressure_only_carries_the_concrete():
 
 def test_simulate_needs_membrane_and_material():
     with pytest.raises(SceneError, match="membrane"):
-        api.simulate(Scene(target=grid_mesh(2)))
-    scene = Scene(membrane=grid_mesh(2), supports="boundary", material={"E": 1e6})
+        api.simulate(FormworkScene(target=grid_mesh(2)))
+    scene = FormworkScene(membrane=grid_mesh(2), supports="boundary", material={"E": 1e6})
     with pytest.raises(SceneError, match="material.nu"):
         api.simulate(scene)
 
@@ -190,7 +190,7 @@ def test_simulate_holds_supports_at_their_anchors(tmp_path):
         rest.vertex_attribute(key, "is_support", True)
         rest.vertex_attribute(key, "anchor", [1.0 + (x - 1.0) / 0.9, 1.0 + (y - 1.0) / 0.9, 0.0])
     compas.json_dump(rest, tmp_path / "rest.json")
-    scene = Scene.from_dict({"membrane": "rest.json", "supports": "mesh", "effects": [],
+    scene = FormworkScene.from_dict({"membrane": "rest.json", "supports": "mesh", "effects": [],
                              "material": {"E": 5e6, "nu": 0.38, "thickness": 1e-3}}, folder=str(tmp_path))
     deformed, report = api.simulate(scene)
     assert report["converged"]

@@ -309,7 +309,7 @@ def edge_cable_scene(cables, n=6):
     the fourth side (y = 1) is free."""
     from compas.datastructures import Mesh
 
-    from compas_pneuform.scene import Scene
+    from compas_pneuform.scene import FormworkScene
 
     mesh = Mesh()
     for j in range(n + 1):
@@ -320,7 +320,7 @@ def edge_cable_scene(cables, n=6):
             a = 100 + j * (n + 1) + i
             mesh.add_face([a, a + 1, a + n + 2, a + n + 1])
     supports = [100 + j * (n + 1) + i for j in range(n + 1) for i in range(n + 1) if j == 0 or i in (0, n)]
-    return Scene(membrane=mesh, supports=supports, effects=[{"type": "pressure", "pressure": 1000.0}],
+    return FormworkScene(membrane=mesh, supports=supports, effects=[{"type": "pressure", "pressure": 1000.0}],
                  material={"E": 5e7, "nu": 0.3, "thickness": 1e-3}, cables=cables)
 
 
@@ -394,14 +394,14 @@ def test_scene_cable_errors_name_the_cable_and_field(cables, message):
 
 
 def test_scene_file_with_cables_round_trips(tmp_path):
-    from compas_pneuform.scene import Scene
+    from compas_pneuform.scene import FormworkScene
     from compas_pneuform.errors import SceneError
 
     n = 6
     edge = [100 + n * (n + 1) + i for i in range(n + 1)]
     scene = edge_cable_scene([{"vertices": edge, "EA": 2e6, "rest_length": [1 / n] * n}])
     scene.to_json(tmp_path / "scene.json")
-    back = Scene.from_json(tmp_path / "scene.json")
+    back = FormworkScene.from_json(tmp_path / "scene.json")
     assert back.cables == scene.cables
     with pytest.raises(SceneError, match=r"cables\[0\]\.EA"):
         edge_cable_scene([{"vertices": edge, "EA": "stiff"}])

@@ -20,7 +20,7 @@ from PIL import Image
 
 from compas_pneuform.interop import ghpython
 from compas_pneuform.interop import rpc
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GH = os.path.join(ROOT, "src", "compas_pneuform", "interop", "components")
@@ -153,12 +153,12 @@ def test_icon_script_covers_every_folder():
 
 @pytest.fixture(scope="module")
 def barrel():
-    return Scene.from_json(os.path.join(DATA, "barrel_vault.scene.json"))
+    return FormworkScene.from_json(os.path.join(DATA, "barrel_vault.scene.json"))
 
 
 @pytest.fixture(scope="module")
 def fitted(barrel):
-    quick = Scene.from_json(os.path.join(DATA, "barrel_vault.scene.json"))
+    quick = FormworkScene.from_json(os.path.join(DATA, "barrel_vault.scene.json"))
     quick.settings = QUICK
     outputs, messages = run("Pf_Fit", scene=quick, run=True)
     assert messages == []
@@ -172,11 +172,11 @@ def test_scene_component(barrel, tmp_path):
                             E=5.0e7, nu=0.38, thickness=0.002, materials=3, save=str(saved))
     assert messages == []
     scene = outputs["scene"]
-    assert isinstance(scene, Scene) and outputs["saved"] == str(saved)
+    assert isinstance(scene, FormworkScene) and outputs["saved"] == str(saved)
     for key in ("supports", "effects", "material", "materials"):
         assert scene.__data__[key] == barrel.__data__[key], key
     assert scene.fixed_keys(scene.target) == barrel.fixed_keys(barrel.target)
-    again = Scene.from_json(str(saved))
+    again = FormworkScene.from_json(str(saved))
     assert again.effects == scene.effects and again.target.number_of_vertices() == 315
 
 
@@ -277,7 +277,7 @@ def test_rpc_backend_without_python_says_what_to_do(sticky, monkeypatch):
 
 def test_simulate_component(barrel):
     membrane = barrel.target.copy()
-    scene = Scene(target=barrel.target, membrane=membrane, supports="boundary",
+    scene = FormworkScene(target=barrel.target, membrane=membrane, supports="boundary",
                   effects=[{"type": "pressure", "pressure": 200.0}], material={"E": 5.0e7, "nu": 0.38, "thickness": 0.002})
     outputs, messages = run("Pf_Simulate", scene=scene, run=True)
     assert messages == []
@@ -291,7 +291,7 @@ def test_simulate_component(barrel):
 
 
 def test_materialise_component(barrel):
-    scene = Scene.from_json(os.path.join(DATA, "barrel_vault.scene.json"))
+    scene = FormworkScene.from_json(os.path.join(DATA, "barrel_vault.scene.json"))
     scene.settings = QUICK
     outputs, messages = run("Pf_Materialise", scene=scene, run=True)
     assert messages == []

@@ -110,10 +110,10 @@ def test_bundled_examples_are_the_scenes_of_data(tmp_path):
 def test_copied_example_runs_from_its_folder(tmp_path):
     """The copied scene names its target relative to itself: it loads from the copy alone."""
     from compas_pneuform import bundled
-    from compas_pneuform.scene import Scene
+    from compas_pneuform.scene import FormworkScene
 
     paths = bundled.copy_example("barrel_vault", tmp_path, settings=bundled.QUICK)
-    scene = Scene.from_json(paths[0])
+    scene = FormworkScene.from_json(paths[0])
     assert scene.target.number_of_vertices() == 315
     assert os.path.realpath(scene.sources[-1]).startswith(os.path.realpath(str(tmp_path)))
     assert scene.settings["materialise"]["maxiter"] == bundled.QUICK["materialise"]["maxiter"]

@@ -11,7 +11,7 @@ from compas.datastructures import Mesh
 from compas_pneuform import cli
 from compas_pneuform.errors import SceneError
 from compas_pneuform.pipeline import run
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 
 def pillow_scene(n=5, L=4.0, h=0.8, **kw):
@@ -23,7 +23,7 @@ def pillow_scene(n=5, L=4.0, h=0.8, **kw):
     effects = [{"type": "pressure", "pressure": 800.0}, {"type": "concrete", "thickness": 0.02, "density": 1600.0}]
     settings = {"materialise": {"maxiter": 60, "grouped_maxiter": 100}}
     settings["materialise"].update(kw)
-    return Scene(target=mesh, supports="boundary", effects=effects,
+    return FormworkScene(target=mesh, supports="boundary", effects=effects,
                  material={"E": 5e7, "nu": 0.38, "thickness": 2e-3}, materials=2, settings=settings)
 
 
@@ -121,7 +121,7 @@ def test_simulate_command_reproduces_the_grouped_membrane(result, tmp_path):
     inflated = Mesh.from_json(str(out / "grouped_inflated.json"))
     base = pillow_scene()
     effects = [{"type": "pressure", "pressure": report["grouped"]["pressure"]}] + base.effects[1:]
-    scene = Scene(membrane=rest, supports="mesh", effects=effects, material=base.material,
+    scene = FormworkScene(membrane=rest, supports="mesh", effects=effects, material=base.material,
                   thickness=[rest.face_attribute(f, "thickness") for f in rest.faces()])
     mesh, rep = api.simulate(scene)
     assert rep["converged"]

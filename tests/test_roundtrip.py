@@ -18,7 +18,8 @@ from compas.scene import SceneObject
 import compas_pneuform
 from compas_pneuform import ghpython
 from compas_pneuform import rpc
-from compas_pneuform.scene import Scene
+from compas_pneuform import scene as scene_module
+from compas_pneuform.scene import FormworkScene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.path.join(ROOT, "data")
@@ -43,28 +44,37 @@ def data_classes():
 
 
 def _barrel():
-    return Scene.from_json(os.path.join(DATA, "barrel_vault.scene.json"))
+    return FormworkScene.from_json(os.path.join(DATA, "barrel_vault.scene.json"))
 
 
 def _simulate_scene():
     scene = _barrel()
     membrane = scene.target.copy()
-    return Scene(target=scene.target, membrane=membrane, thickness=[0.002] * membrane.number_of_faces(),
-                 supports=[0, 1, 2], effects=scene.effects + [{"type": "point_loads", "loads": {"5": [0.0, 0.0, -1.0]}}],
-                 material=scene.material, materials=4, settings={"fit": {"maxiter": 5}})
+    return FormworkScene(target=scene.target, membrane=membrane, thickness=[0.002] * membrane.number_of_faces(),
+                         supports=[0, 1, 2], effects=scene.effects + [{"type": "point_loads", "loads": {"5": [0.0, 0.0, -1.0]}}],
+                         material=scene.material, materials=4, settings={"fit": {"maxiter": 5}})
+
+
+def _deprecated_scene():
+    with pytest.warns(DeprecationWarning, match="FormworkScene"):
+        return scene_module.Scene.from_json(os.path.join(DATA, "barrel_vault.scene.json"))
 
 
 #: Instances to round-trip, per class (a new Data class fails the test until it gets examples here
 #: or can be built with no arguments).
 EXAMPLES = {
-    "compas_pneuform.scene.Scene": [_barrel, _simulate_scene],
+    "compas_pneuform.scene.FormworkScene": [_barrel, _simulate_scene],
+    scene_module.Scene.__module__ + "." + scene_module.Scene.__qualname__: [_deprecated_scene],
 }
+
+#: Classes whose JSON reads back as another class: the deprecated Scene reads back as a FormworkScene.
+READS_AS = {scene_module.Scene: FormworkScene}
 
 CLASSES = data_classes()
 
 
 def test_the_package_has_data_classes():
-    assert Scene in CLASSES
+    assert FormworkScene in CLASSES and scene_module.Scene in CLASSES
 
 
 def _examples(cls):
@@ -95,12 +105,12 @@ def test_roundtrip(cls, tmp_path):
     for i, obj in enumerate(_examples(cls)):
         text = compas.json_dumps(obj)
         again = compas.json_loads(text)
-        assert type(again) is cls
+        assert type(again) is READS_AS.get(cls, cls)
         assert _canonical(again) == _canonical(obj)
         path = str(tmp_path / "{}.json".format(i))
         compas.json_dump(obj, path)
         from_file = compas.json_load(path)
-        assert type(from_file) is cls and _canonical(from_file) == _canonical(obj)
+        assert type(from_file) is READS_AS.get(cls, cls) and _canonical(from_file) == _canonical(obj)
 
 
 def test_scene_json_keeps_the_meaning():

@@ -15,7 +15,7 @@ from compas.rpc import Proxy
 from compas.rpc import RPCServerError
 
 from compas_pneuform.interop import rpc
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
 BARREL = os.path.join(DATA, "barrel_vault.scene.json")
@@ -152,7 +152,7 @@ def test_stop_ends_the_process():
 
 
 def test_fit_through_rpc(proxy):
-    scene = Scene.from_json(BARREL)
+    scene = FormworkScene.from_json(BARREL)
     scene.settings = QUICK
     remote = proxy.fit(scene)
     mesh, report = remote["mesh"], remote["report"]
@@ -172,7 +172,7 @@ def test_fit_through_rpc(proxy):
 
 
 def test_pipeline_through_rpc(proxy, tmp_path):
-    scene = Scene.from_json(BARREL)
+    scene = FormworkScene.from_json(BARREL)
     scene.settings = QUICK
     out = proxy.materialise(scene, str(tmp_path))
     report = out["report"]
@@ -226,7 +226,7 @@ def test_server_exits_when_its_client_dies():
 
 def test_simulate_through_rpc_from_a_plain_scene_dict(proxy):
     """A client without numpy sends the scene as a plain dict holding COMPAS meshes."""
-    target = Scene.from_json(BARREL).target
+    target = FormworkScene.from_json(BARREL).target
     scene = {"target": target, "membrane": target, "supports": "boundary",
              "effects": [{"type": "pressure", "pressure": 200.0}], "material": {"E": 5.0e7, "nu": 0.38, "thickness": 0.002}}
     out = proxy.simulate(scene)

@@ -5,6 +5,7 @@ import math
 import os
 
 import compas
+import compas.scene
 import numpy as np
 import pytest
 from compas.datastructures import Mesh
@@ -12,7 +13,9 @@ from compas.datastructures import Mesh
 from compas_pneuform.api import span
 from compas_pneuform.errors import InputError
 from compas_pneuform.errors import SceneError
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import DTYPE
+from compas_pneuform import scene as scene_module
+from compas_pneuform.scene import FormworkScene
 
 DATA = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
 VAULTS = ["barrel_vault", "cross_vault", "creased_vault"]
@@ -37,12 +40,12 @@ EFFECTS = [
 
 
 def test_round_trip_compas_json(tmp_path):
-    scene = Scene(target=square(), supports=[0, 3], effects=EFFECTS, material={"E": 5e7, "nu": 0.38, "thickness": 0.002},
+    scene = FormworkScene(target=square(), supports=[0, 3], effects=EFFECTS, material={"E": 5e7, "nu": 0.38, "thickness": 0.002},
                   membrane=square(2), thickness=[0.001, 0.002, 0.003, 0.004], materials=2, settings={"fit": {"maxiter": 7}})
     path = str(tmp_path / "scene.json")
     compas.json_dump(scene, path)
     back = compas.json_load(path)
-    assert isinstance(back, Scene)
+    assert isinstance(back, FormworkScene)
     assert back.__data__.keys() == scene.__data__.keys()
     for key in ("supports", "effects", "material", "thickness", "materials", "settings"):
         assert getattr(back, key) == getattr(scene, key), key
@@ -51,10 +54,10 @@ def test_round_trip_compas_json(tmp_path):
         assert list(a.vertices()) == list(b.vertices())
         assert np.allclose([a.vertex_coordinates(k) for k in a.vertices()], [b.vertex_coordinates(k) for k in b.vertices()])
         assert [a.face_vertices(f) for f in a.faces()] == [b.face_vertices(f) for f in b.faces()]
-    again = Scene.from_json(path)  # the COMPAS form is also a scene file
+    again = FormworkScene.from_json(path)  # the COMPAS form is also a scene file
     assert again.effects == scene.effects
     scene.to_json(str(tmp_path / "copy.json"))
-    assert Scene.from_json(str(tmp_path / "copy.json")).thickness == scene.thickness
+    assert FormworkScene.from_json(str(tmp_path / "copy.json")).thickness == scene.thickness
 
 
 def test_scene_file_with_relative_and_inline_meshes(tmp_path, monkeypatch):
@@ -64,7 +67,7 @@ def test_scene_file_with_relative_and_inline_meshes(tmp_path, monkeypatch):
     scene_file = folder / "vault.scene.json"
     scene_file.write_text(json.dumps({"target": "target.json", "membrane": square(1).__data__, "effects": EFFECTS[:2]}))
     monkeypatch.chdir(tmp_path)  # paths resolve against the scene's folder, not the working directory
-    scene = Scene.from_json(str(scene_file))
+    scene = FormworkScene.from_json(str(scene_file))
     assert sorted(scene.target.vertices())[0] == 10
     assert scene.membrane.number_of_faces() == 1
     assert scene.sources == [str(scene_file), os.path.join(str(folder), "target.json")]
@@ -78,7 +81,7 @@ def test_missing_target_file_is_an_input_error(tmp_path):
     scene_file = tmp_path / "s.json"
     scene_file.write_text(json.dumps({"target": "nowhere.json"}))
     with pytest.raises(InputError, match="nowhere.json: file not found"):
-        Scene.from_json(str(scene_file))
+        FormworkScene.from_json(str(scene_file))
 
 
 @pytest.mark.parametrize("data, key", [
@@ -98,32 +101,32 @@ def test_missing_target_file_is_an_input_error(tmp_path):
 ])
 def test_validation_names_the_key(data, key):
     with pytest.raises(SceneError, match=key):
-        Scene.from_dict(data)
+        FormworkScene.from_dict(data)
 
 
 def test_thickness_must_match_membrane_faces():
     with pytest.raises(SceneError, match="thickness: 2 values for 9 membrane faces"):
-        Scene(membrane=square(3), thickness=[0.001, 0.002])
+        FormworkScene(membrane=square(3), thickness=[0.001, 0.002])
 
 
 def test_supports():
     mesh = square(3, keys_from=100)
-    assert Scene(target=mesh).fixed_keys(mesh) == [100]
-    assert Scene(target=mesh, supports="boundary").fixed_keys(mesh) == sorted(set(mesh.vertices()) - {105, 106, 109, 110})
-    assert Scene(target=mesh, supports=[101, "102"]).fixed_keys(mesh) == [101, 102]
+    assert FormworkScene(target=mesh).fixed_keys(mesh) == [100]
+    assert FormworkScene(target=mesh, supports="boundary").fixed_keys(mesh) == sorted(set(mesh.vertices()) - {105, 106, 109, 110})
+    assert FormworkScene(target=mesh, supports=[101, "102"]).fixed_keys(mesh) == [101, 102]
     with pytest.raises(SceneError, match="supports: vertex 7 is not in the mesh"):
-        Scene(target=mesh, supports=[7]).fixed_keys(mesh)
+        FormworkScene(target=mesh, supports=[7]).fixed_keys(mesh)
     for k in mesh.vertices():
         mesh.vertex_attribute(k, "is_support", False)
     with pytest.raises(SceneError, match="supports: no supports"):
-        Scene(target=mesh).fixed_keys(mesh)
+        FormworkScene(target=mesh).fixed_keys(mesh)
 
 
 def test_point_loads_in_vertex_order():
     mesh = square(1, keys_from=3)
-    scene = Scene(target=mesh, effects=[{"type": "point_loads", "loads": {"5": [1, 2, 3], 6: [0, 0, -4]}}])
+    scene = FormworkScene(target=mesh, effects=[{"type": "point_loads", "loads": {"5": [1, 2, 3], 6: [0, 0, -4]}}])
     assert scene.point_loads(mesh).tolist() == [[0, 0, 0], [0, 0, 0], [1, 2, 3], [0, 0, -4]]
-    bad = Scene(target=mesh, effects=[{"type": "point_loads", "loads": {"99": [1, 2, 3]}}])
+    bad = FormworkScene(target=mesh, effects=[{"type": "point_loads", "loads": {"99": [1, 2, 3]}}])
     with pytest.raises(SceneError, match="vertex 99"):
         bad.point_loads(mesh)
 
@@ -147,7 +150,7 @@ def angle_defects(mesh):
 
 @pytest.mark.parametrize("name", VAULTS)
 def test_bundled_vaults_load(name):
-    scene = Scene.from_json(os.path.join(DATA, name + ".scene.json"))
+    scene = FormworkScene.from_json(os.path.join(DATA, name + ".scene.json"))
     mesh = scene.target
     xyz = np.array([mesh.vertex_coordinates(k) for k in mesh.vertices()])
     assert 300 <= len(xyz) <= 1500
@@ -166,9 +169,9 @@ def test_bundled_vaults_load(name):
 
 
 def test_barrel_is_developable_and_creased_vault_is_partly_anticlastic():
-    barrel = Scene.from_json(os.path.join(DATA, "barrel_vault.scene.json")).target
+    barrel = FormworkScene.from_json(os.path.join(DATA, "barrel_vault.scene.json")).target
     assert max(abs(d) for d in angle_defects(barrel).values()) < 1e-3
-    creased = Scene.from_json(os.path.join(DATA, "creased_vault.scene.json")).target
+    creased = FormworkScene.from_json(os.path.join(DATA, "creased_vault.scene.json")).target
     defects = np.array(list(angle_defects(creased).values()))
     assert (defects < -1e-3).sum() >= 10  # anticlastic along the creases
     assert (defects > 1e-3).sum() > (defects < -1e-3).sum()  # mostly synclastic bays
@@ -179,3 +182,37 @@ def test_barrel_is_developable_and_creased_vault_is_partly_anticlastic():
     supported_sides = {side for k in creased.vertices() if creased.vertex_attribute(k, "is_support")
                        for side, hit in (("y0", xyz[k][1] < 1e-9), ("y1", xyz[k][1] > 8 - 1e-9), ("x1", xyz[k][0] > 12 - 1e-9)) if hit}
     assert supported_sides == {"y0", "y1", "x1"}
+
+
+#: Written by ``compas.json_dump(FormworkScene(...), path, pretty=True)`` with the class still named Scene
+#: (commit 34a9653, 2026-12-15): the format every scene file had before the rename.
+OLD_FILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "scene_before_rename.json")
+
+
+def test_old_scene_file_reads_and_writes_back_the_same_format(tmp_path):
+    old = json.load(open(OLD_FILE))
+    assert old["dtype"] == DTYPE == "compas_pneuform.scene/Scene"
+    scene = compas.json_load(OLD_FILE)
+    assert type(scene) is FormworkScene                        # no deprecated class on reading
+    assert scene.supports == [0, 1, 3] and scene.materials == 2 and scene.settings == {"fit": {"maxiter": 7}}
+    assert scene.pressure == 800.0 and scene.area_load == pytest.approx(0.02 * 1600.0 * 9.81, rel=1e-15)
+    assert scene.target.vertex_coordinates(2) == [1.0, 1.0, 0.2]
+    again = str(tmp_path / "again.json")
+    compas.json_dump(scene, again, pretty=True)
+    new = json.load(open(again))
+    assert new["dtype"] == old["dtype"]
+    assert set(new) == set(old) and set(new["data"]) == set(old["data"])
+    for key in ("supports", "effects", "material", "materials", "settings", "cables", "thickness", "membrane"):
+        assert new["data"][key] == old["data"][key], key
+    assert new["data"]["target"]["data"]["vertex"] == old["data"]["target"]["data"]["vertex"]
+    assert new["data"]["target"]["data"]["face"] == old["data"]["target"]["data"]["face"]
+    assert type(FormworkScene.from_json(again)) is FormworkScene  # the scene-file reader takes it too
+
+
+def test_old_name_warns_and_still_works():
+    with pytest.warns(DeprecationWarning, match="FormworkScene"):
+        scene = scene_module.Scene(target=square(), supports="boundary", effects=EFFECTS)
+    assert isinstance(scene, FormworkScene)
+    assert json.loads(compas.json_dumps(scene))["dtype"] == DTYPE
+    assert type(compas.json_loads(compas.json_dumps(scene))) is FormworkScene
+    assert FormworkScene is not compas.scene.Scene and scene_module.Scene is not compas.scene.Scene

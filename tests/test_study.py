@@ -15,7 +15,7 @@ from compas.datastructures import Mesh
 from compas_pneuform import cli
 from compas_pneuform import study
 from compas_pneuform.errors import InputError
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 from compas_pneuform.plotting import pareto_front
 
 R = 2.0
@@ -33,7 +33,7 @@ def cap(n=2, a=1.0):
 
 
 def cap_scene():
-    return Scene(target=cap(), supports="boundary", effects=[{"type": "pressure", "pressure": 500.0}],
+    return FormworkScene(target=cap(), supports="boundary", effects=[{"type": "pressure", "pressure": 500.0}],
                  material={"E": 5e7, "nu": 0.38, "thickness": 0.002}, materials=2,
                  settings={"study": {"sweeps": SWEEPS, "reference": {"sphere": CENTRE.tolist() + [R]}}})
 

@@ -1,6 +1,6 @@
 """The importable verbs behind the CLI: ``fit`` and ``simulate`` a scene. SI units throughout.
 
-Both take a :class:`~compas_pneuform.scene.Scene` (or the path of a scene file, or a scene dict)
+Both take a :class:`~compas_pneuform.scene.FormworkScene` (or the path of a scene file, or a scene dict)
 and return a typed result (:class:`~compas_pneuform.workflow.stages.FitStage`,
 :class:`~compas_pneuform.workflow.stages.SimulateStage`) with ``.mesh``, ``.to_report()`` and
 ``.meshes()``; it unpacks as ``(mesh, report)``. Only the effects the scene lists are passed to the
@@ -25,7 +25,7 @@ def fit(scene, *, progress=False):
 
     Parameters
     ----------
-    scene : :class:`~compas_pneuform.scene.Scene`, str or dict
+    scene : :class:`~compas_pneuform.scene.FormworkScene`, str or dict
         The scene (or its file): target, supports, effects (pressure Pa, concrete m and kg/m^3,
         point loads N, self_weight kg/m^3) and ``settings["fit"]``
         (:class:`~compas_pneuform.workflow.settings.FitSettings`, passed on to

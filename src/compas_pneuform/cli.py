@@ -33,7 +33,7 @@ from .errors import InputError
 from .errors import PneuformError
 from .io import _same_file
 from .pipeline import run as run_pipeline
-from .scene import Scene
+from .scene import FormworkScene
 from .workflow.export import write_stage
 
 __all__ = ["main", "command", "COMMANDS"]
@@ -76,7 +76,7 @@ def _fit(parser):
     parser.add_argument("--progress", action="store_true", help="show a progress bar")
 
     def handler(args):
-        scene = Scene.from_json(args.scene)
+        scene = FormworkScene.from_json(args.scene)
         _check_outputs(args, scene)
         return _finish("fit", api.fit(scene, progress=args.progress), args)
 
@@ -88,7 +88,7 @@ def _simulate(parser):
     _add_common(parser, "deformed membrane (COMPAS mesh JSON)")
 
     def handler(args):
-        scene = Scene.from_json(args.scene)
+        scene = FormworkScene.from_json(args.scene)
         _check_outputs(args, scene)
         return _finish("simulate", api.simulate(scene), args)
 
@@ -104,7 +104,7 @@ def _run(parser):
     parser.add_argument("--strict", action="store_true", help="exit with status 3 if a stage did not converge")
 
     def handler(args):
-        scene = Scene.from_json(args.scene)
+        scene = FormworkScene.from_json(args.scene)
         report = run_pipeline(scene, args.output, progress=args.progress, method=args.method)
         summary = {name: {k: report[name][k] for k in ("converged", "max_deviation", "max_deviation_ratio") if k in report[name]}
                    for name in ("fit", "materialise", "grouped")}
@@ -167,12 +167,12 @@ def _demo(parser):
     def handler(args):
         from . import bundled
         from .pipeline import run
-        from .scene import Scene
+        from .scene import FormworkScene
 
         name = args.scene or bundled.DEMO
         paths = bundled.copy_example(name, args.output, force=args.force, settings=bundled.QUICK if args.quick else None)
         result = os.path.join(args.output, "result")
-        report = run(Scene.from_json(paths[0]), result, progress=args.progress)
+        report = run(FormworkScene.from_json(paths[0]), result, progress=args.progress)
         summary = {k: {key: report[k][key] for key in ("converged", "max_deviation", "max_deviation_ratio")}
                    for k in ("fit", "materialise", "grouped")}
         print("pneuform demo: {} -> {}: {}".format(paths[0], os.path.join(result, "report.json"), json.dumps(summary)))

@@ -66,7 +66,7 @@ def run(scene, outdir=None, *, progress=False, method=None, on_stage=None):
 
     Parameters
     ----------
-    scene : :class:`~compas_pneuform.scene.Scene`, str or dict
+    scene : :class:`~compas_pneuform.scene.FormworkScene`, str or dict
         The scene (or its file). ``materials`` gives the number of materials k.
     outdir : str, optional
         Output folder (created if missing). Files listed in the module docstring.

@@ -22,6 +22,7 @@ Only the effects listed are simulated; an unknown effect type is an error.
 
 import math
 import os
+import warnings
 
 import numpy as np
 from compas.data import Data
@@ -32,7 +33,7 @@ from .cables_scene import parse_cables
 from .constants import GRAVITY
 from .errors import SceneError
 
-__all__ = ["Scene", "GRAVITY", "EFFECT_FIELDS"]
+__all__ = ["FormworkScene", "Scene", "GRAVITY", "EFFECT_FIELDS", "DTYPE"]
 
 #: Known effect types and their (required) fields: Pa; m and kg/m^3; kg/m^3; {vertex key: [fx, fy, fz]} N.
 EFFECT_FIELDS = {
@@ -45,11 +46,17 @@ EFFECT_FIELDS = {
 #: Largest magnitude accepted for any scene number (SI units); larger values overflow the numerics.
 MAX_MAGNITUDE = 1e12
 
+#: The COMPAS data type written for a scene (``compas.json_dump``); unchanged by the class's rename.
+DTYPE = "compas_pneuform.scene/Scene"
+
 KEYS = ("target", "supports", "effects", "material", "membrane", "thickness", "materials", "settings", "name", "cables")
 
 
-class Scene(Data):
+class FormworkScene(Data):
     """A fit / simulate problem: target, supports, effects, material and settings.
+
+    Named so as not to shadow :class:`compas.scene.Scene`; its COMPAS JSON keeps the data type
+    :data:`DTYPE` (``"compas_pneuform.scene/Scene"``), so files written before and after read alike.
 
     Parameters
     ----------
@@ -78,8 +85,8 @@ class Scene(Data):
     --------
     >>> from compas.datastructures import Mesh
     >>> mesh = Mesh.from_vertices_and_faces([[0, 0, 0], [1, 0, 0], [1, 1, 0]], [[0, 1, 2]])
-    >>> scene = Scene(target=mesh, supports="boundary",
-    ...               effects=[{"type": "concrete", "thickness": 0.02, "density": 1600.0}])
+    >>> scene = FormworkScene(target=mesh, supports="boundary",
+    ...                       effects=[{"type": "concrete", "thickness": 0.02, "density": 1600.0}])
     >>> scene.pressure, round(scene.area_load, 3), scene.effect_types
     (0.0, 313.92, ['concrete'])
     """
@@ -107,6 +114,10 @@ class Scene(Data):
         self.validate()
 
     # -- COMPAS data protocol ------------------------------------------------
+
+    @classmethod
+    def __clstype__(cls):
+        return DTYPE
 
     @property
     def __data__(self):
@@ -165,7 +176,7 @@ class Scene(Data):
         return scene
 
     def to_json(self, filepath, pretty=True):
-        """Write the scene (meshes inline) atomically; ``Scene.from_json`` reads it back."""
+        """Write the scene (meshes inline) atomically; ``FormworkScene.from_json`` reads it back."""
         io.write_json_atomic(self, filepath, inputs=self.sources, pretty=pretty)
 
     # -- validation ------------------------------------------------------------
@@ -327,3 +338,20 @@ def _resolve_mesh(value, key, folder, source, sources):
     if isinstance(value, dict):
         return io.mesh_from_data(value, source="{}: {} (inline)".format(source, key))
     raise SceneError("{}: {}: expected a file path or inline COMPAS mesh JSON, got {}".format(source, key, type(value).__name__))
+
+
+class Scene(FormworkScene):
+    """Deprecated name of :class:`FormworkScene` (it shadows :class:`compas.scene.Scene`); kept for one release.
+
+    Making one warns (DeprecationWarning) and gives a Scene that is a FormworkScene; reading COMPAS
+    JSON of data type :data:`DTYPE` (old and new files) gives a FormworkScene without a warning.
+    """
+
+    def __init__(self, *args, **kwargs):
+        warnings.warn("compas_pneuform.scene.Scene is deprecated: use compas_pneuform.scene.FormworkScene "
+                      "(Scene shadows compas.scene.Scene)", DeprecationWarning, stacklevel=2)
+        super().__init__(*args, **kwargs)
+
+    @classmethod
+    def __from_data__(cls, data, folder=None):
+        return FormworkScene.from_dict(data, folder=folder)

@@ -52,7 +52,7 @@ from .discrete.surface import TargetSurface
 from .errors import InputError
 from .fit import fit_forcedensities
 from .plotting import plot_study
-from .scene import Scene
+from .scene import FormworkScene
 from .workflow.compute import as_scene
 from .workflow.compute import run_pipeline
 
@@ -178,7 +178,7 @@ def run_one(task):
         One row of the study (keys :data:`COLUMNS`): times in s, deviations relative to the span.
     """
     sphere = (task.get("reference") or {}).get("sphere")
-    scene0 = Scene.from_dict(json.loads(task["scene"]))
+    scene0 = FormworkScene.from_dict(json.loads(task["scene"]))
     ref = _Reference(scene0, sphere)
     mesh, supports = subdivide(scene0.target, scene0.supports, task["level"], sphere)
     k = int(task["materials"] or scene0.materials)
@@ -187,7 +187,7 @@ def run_one(task):
     # the study's tolerance drives the fit (a deviation stop would cap every level at the same accuracy)
     settings["fit"] = dict(settings.get("fit", {}), method=task["fit_method"], tol=tol, maxiter=int(task["fit_maxiter"]))
     settings["fit"].setdefault("deviation_tol", 0.0)
-    scene = Scene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material, materials=k,
+    scene = FormworkScene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material, materials=k,
                   settings=settings)
     ga = task["materialise_method"] == "ga"
     res = run_pipeline(scene, settings={
@@ -227,7 +227,7 @@ def plan(scene, *, sweeps=None, baseline=None, reference=None, quick=False, leve
 
     Parameters
     ----------
-    scene : :class:`~compas_pneuform.scene.Scene` or str
+    scene : :class:`~compas_pneuform.scene.FormworkScene` or str
     sweeps : dict, optional
         ``{name: (setting, values)}``; default :data:`SWEEPS` (``quick``: levels 1 only, fewer values).
     baseline : dict, optional
@@ -468,7 +468,7 @@ def refinement_rate(rows, column="surface_error"):
 
 def main(args):
     """The ``pneuform study`` handler (see :mod:`compas_pneuform.cli`); returns the exit code."""
-    scene = Scene.from_json(args.scene)
+    scene = FormworkScene.from_json(args.scene)
     outdir = os.fspath(args.output)
     for name in ("csv", "md", "png"):
         out = os.path.join(outdir, "study." + name)

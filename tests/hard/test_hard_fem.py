@@ -137,9 +137,9 @@ def test_sliver_of_1e_4_converges_at_the_default_tolerance():
 def _membrane_scene(V, T, thickness=1e-3, pressure=10.0, **kw):
     from hard_helpers import mesh_of
 
-    from compas_pneuform.scene import Scene
+    from compas_pneuform.scene import FormworkScene
 
-    return Scene(target=None, membrane=mesh_of(V, T.tolist()), supports=[0, 1, 2, 3],
+    return FormworkScene(target=None, membrane=mesh_of(V, T.tolist()), supports=[0, 1, 2, 3],
                  effects=[{"type": "pressure", "pressure": pressure}], material={"E": E, "nu": NU, "thickness": thickness},
                  **kw)
 
@@ -179,10 +179,10 @@ def test_bad_q_bounds_are_named(qbounds, match):
 
     from compas_pneuform import api
     from compas_pneuform.errors import PneuformError
-    from compas_pneuform.scene import Scene
+    from compas_pneuform.scene import FormworkScene
 
     V, F = grid(3, 3, z=lambda x, y: 0.1 * x * (3 - x) * y * (3 - y))
-    scene = Scene(target=mesh_of(V, F), supports="boundary", effects=[{"type": "pressure", "pressure": 10.0}],
+    scene = FormworkScene(target=mesh_of(V, F), supports="boundary", effects=[{"type": "pressure", "pressure": 10.0}],
                   settings={"fit": {"qbounds": qbounds}})
     with pytest.raises(PneuformError, match=match):
         api.fit(scene)

@@ -10,7 +10,7 @@ from compas_pneuform import api
 from compas_pneuform.fdm.equilibrium import solve_equilibrium
 from compas_pneuform.errors import NoEquilibriumError
 from compas_pneuform.fit import fit_forcedensities
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "..", "data")
 
@@ -59,7 +59,7 @@ def test_fit_q_bound_below_the_pressure_ceiling_is_not_reported_as_converged():
     """With q <= 5 N/m no equilibrium exists for 100 Pa on this 6 x 4 m vault (ceiling ~ 14 Pa):
     the fit may end on a path-dependent state but must not call it converged."""
     V, F = grid(6, 4, z=lambda x, y: 0.5 - 0.05 * ((x - 3) ** 2 + (y - 2) ** 2))
-    scene = Scene(target=mesh_of(V, F), supports="boundary", effects=[{"type": "pressure", "pressure": 100.0}],
+    scene = FormworkScene(target=mesh_of(V, F), supports="boundary", effects=[{"type": "pressure", "pressure": 100.0}],
                   settings={"fit": {"maxiter": 40, "qbounds": [1e-3, 5.0]}})
     try:
         mesh, report = api.fit(scene)
@@ -79,7 +79,7 @@ def test_pit_that_no_tension_network_can_match_ends_at_a_finite_compromise():
         return dome(x, y) - 0.4 * ((np.abs(x - 2) < 1e-9) & (np.abs(y - 2) < 1e-9))
 
     V, F = grid(4, 4, z=pitted)
-    scene = Scene(target=mesh_of(V, F), supports="boundary", effects=[{"type": "pressure", "pressure": 50.0}],
+    scene = FormworkScene(target=mesh_of(V, F), supports="boundary", effects=[{"type": "pressure", "pressure": 50.0}],
                   settings={"fit": {"maxiter": 60, "objective": "vertex"}})  # on the surface it could slide out of the pit
     mesh, report = api.fit(scene)
     dev = np.array([mesh.vertex_attribute(k, "deviation") for k in mesh.vertices()])
@@ -108,7 +108,7 @@ def test_pit_that_no_tension_network_can_match_ends_at_a_finite_compromise():
 def test_creased_vault_fit_is_a_finite_compromise():
     """The bundled creased vault is anticlastic along its creases; a short fit must end finite, with
     the deviation reported per vertex and in the report."""
-    scene = Scene.from_json(os.path.join(DATA, "creased_vault.scene.json"))
+    scene = FormworkScene.from_json(os.path.join(DATA, "creased_vault.scene.json"))
     scene.settings = {"fit": {"maxiter": 4}}
     mesh, report = api.fit(scene)
     dev = np.array([mesh.vertex_attribute(k, "deviation") for k in mesh.vertices()])

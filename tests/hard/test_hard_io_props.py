@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from compas_pneuform import api, cli, rpc
 from compas_pneuform.errors import PneuformError
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 PNEUFORM = os.path.join(os.path.dirname(sys.executable), "pneuform")
 HYP = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
@@ -174,7 +174,7 @@ def valid_scene(draw):
 def test_random_valid_scenes_fit_or_raise_a_named_error(case):
     n, h, effects = case
     V, F = grid(n, n, z=lambda x, y: h * np.sin(np.pi * x / n) * np.sin(np.pi * y / n))
-    scene = Scene(target=mesh_of(V, F), supports="boundary", effects=effects, settings={"fit": {"maxiter": 15}})
+    scene = FormworkScene(target=mesh_of(V, F), supports="boundary", effects=effects, settings={"fit": {"maxiter": 15}})
     try:
         mesh, report = api.fit(scene)
     except PneuformError as e:

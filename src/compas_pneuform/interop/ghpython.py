@@ -268,8 +268,8 @@ def make_scene(*, target, supports=None, pressure=None, concrete_thickness=None,
 
     Returns
     -------
-    Scene or dict
-        A :class:`~compas_pneuform.scene.Scene` where it can be built (numpy available), else the
+    FormworkScene or dict
+        A :class:`~compas_pneuform.scene.FormworkScene` where it can be built (numpy available), else the
         equivalent scene-file dict with inline meshes (the RPC server builds the Scene).
     """
     target = to_mesh(target, "target")
@@ -302,10 +302,10 @@ def make_scene(*, target, supports=None, pressure=None, concrete_thickness=None,
     if settings:
         data["settings"] = settings
     try:
-        from compas_pneuform.scene import Scene
+        from compas_pneuform.scene import FormworkScene
     except ImportError:
         return data
-    return Scene.from_dict(data)
+    return FormworkScene.from_dict(data)
 
 
 def deviation_colors(values, vmax=None):

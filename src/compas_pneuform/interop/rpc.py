@@ -2,7 +2,7 @@
 
 The functions :func:`fit`, :func:`simulate`, :func:`materialise` and :func:`group` are meant for
 ``compas.rpc.Proxy("compas_pneuform.rpc")``: each takes a scene (a
-:class:`~compas_pneuform.scene.Scene`, its ``__data__``/COMPAS-JSON dict, a scene-file dict or the
+:class:`~compas_pneuform.scene.FormworkScene`, its ``__data__``/COMPAS-JSON dict, a scene-file dict or the
 path of a scene JSON file) and returns a dict of COMPAS meshes and the ``report`` of the matching
 CLI command. Everything is JSON-able with :class:`compas.data.DataEncoder`. Units are SI
 (m, N, Pa, kg/m^3). These calls keep no state between calls.
@@ -111,7 +111,7 @@ def fit(scene, **options):
 
     Parameters
     ----------
-    scene : Scene or dict or str
+    scene : FormworkScene or dict or str
         Scene object, scene dict or path of a scene JSON file.
     **options
         Passed to :func:`compas_pneuform.api.fit` (e.g. ``progress``).
@@ -133,7 +133,7 @@ def simulate(scene, **options):
 
     Parameters
     ----------
-    scene : Scene or dict or str
+    scene : FormworkScene or dict or str
     **options
         Passed to :func:`compas_pneuform.api.simulate`.
 
@@ -154,7 +154,7 @@ def materialise(scene, outdir=None, **options):
 
     Parameters
     ----------
-    scene : Scene or dict or str
+    scene : FormworkScene or dict or str
     outdir : str, optional
         Where the pipeline writes its files (report, meshes, .vtu, PNGs). Default: none (the
         results come straight from memory).
@@ -181,7 +181,7 @@ def group(scene=None, *, values=None, materials=None, weights=None):
 
     Parameters
     ----------
-    scene : Scene or dict or str, optional
+    scene : FormworkScene or dict or str, optional
         Gives ``thickness`` (per face, m) and ``materials`` when ``values``/``materials`` are not given.
     values : sequence of float, optional
         The thicknesses to group (m, or relative to the standard membrane).
@@ -290,7 +290,7 @@ def study(scene, outdir, *, quick=False, levels=None, baseline=None, workers=Non
 
     Parameters
     ----------
-    scene : Scene or dict or str
+    scene : FormworkScene or dict or str
     outdir : str
         Folder for ``study.csv``, ``study.md`` and ``study.png`` (created if missing).
     quick : bool, optional

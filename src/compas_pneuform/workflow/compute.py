@@ -27,7 +27,7 @@ from ..materialise import MaterialiseProblem
 from ..materialise import cable_net
 from ..materialise import initial_materialisation
 from ..materialise import optimise
-from ..scene import Scene
+from ..scene import FormworkScene
 from .continuation import exponents
 from .continuation import ladder
 from .grouped import group_stage
@@ -50,13 +50,13 @@ SLIVER_HINT = 1e-2
 
 
 def as_scene(scene):
-    """A :class:`~compas_pneuform.scene.Scene` from a Scene, the path of a scene file or a scene dict."""
-    if isinstance(scene, Scene):
+    """A :class:`~compas_pneuform.scene.FormworkScene` from a Scene, the path of a scene file or a scene dict."""
+    if isinstance(scene, FormworkScene):
         return scene
     if isinstance(scene, (str, os.PathLike)):
-        return Scene.from_json(os.fspath(scene))
+        return FormworkScene.from_json(os.fspath(scene))
     if isinstance(scene, dict):
-        return Scene.from_dict(scene)
+        return FormworkScene.from_dict(scene)
     raise SceneError("scene: expected a Scene, a scene dict or the path of a scene JSON file, got {}".format(
         type(scene).__name__))
 
@@ -251,7 +251,7 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
 
     Parameters
     ----------
-    scene : :class:`~compas_pneuform.scene.Scene`, str or dict
+    scene : :class:`~compas_pneuform.scene.FormworkScene`, str or dict
     settings : dict, optional
         Overrides of the scene's ``settings["materialise"]``.
     progress : bool or callable
