@@ -30,7 +30,7 @@ from compas_pneuform.fdm import equilibrium as fdm_equilibrium
 from compas_pneuform.fit import methods as fit_methods
 from compas_pneuform.fdm.equilibrium import FDMData
 from compas_pneuform.materialise.problem import MaterialiseProblem
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 from compas_pneuform.study import subdivide
 from compas_pneuform.workflow.compute import run_pipeline
 
@@ -140,7 +140,7 @@ def instrumented(profile):
 
 def level_scene(scene0, level):
     mesh, supports = subdivide(scene0.target, scene0.supports, level)
-    return Scene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material,
+    return FormworkScene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material,
                  materials=scene0.materials, settings={s: dict(v) for s, v in scene0.settings.items()})
 
 
@@ -193,7 +193,7 @@ def main(argv=None):
     p.add_argument("--levels", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--json", help="also write the counters of every stage to this JSON file")
     args = p.parse_args(argv)
-    scene0 = Scene.from_json(args.scene)
+    scene0 = FormworkScene.from_json(args.scene)
     print("load average (1, 5, 15 min) at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
     summary, dump = [], {}
     for level in args.levels:

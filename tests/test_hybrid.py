@@ -9,12 +9,12 @@ import meshio
 import numpy as np
 import pytest
 
-from compas_pneuform.errors import InputError, SceneError
+from compas_pneuform.errors import SceneError
 from compas_pneuform.fem.membrane import MembraneModel
 from compas_pneuform.materialise import MaterialiseProblem, initial_materialisation
 from compas_pneuform.materialise.catalogue import (CATALOGUE, group_cords, required_cord, rest_length_for_force)
 from compas_pneuform.materialise.hybrid import membrane_share, select_cables, size_cables
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 from compas_pneuform.workflow.compute import fit_stage, run_pipeline
 from compas_pneuform.workflow.export import write_pipeline
 from compas_pneuform.workflow.settings import MaterialiseSettings
@@ -28,7 +28,7 @@ def cross_vault_scene(n=6, **settings):
     form = diagrams.FormDiagram.create_cross(x_span=(0.0, 10.0), y_span=(0.0, 10.0), n=n, supports="corners")
     equilibrium.vertical_from_zmax(form, 3.0, kmax=200)
     effects = [{"type": "pressure", "pressure": 1000.0}, {"type": "concrete", "thickness": 0.02, "density": 1600.0}]
-    return Scene(target=form, supports="mesh", effects=effects, material={"E": 5.0e7, "nu": 0.38, "thickness": 1.0e-3},
+    return FormworkScene(target=form, supports="mesh", effects=effects, material={"E": 5.0e7, "nu": 0.38, "thickness": 1.0e-3},
                  materials=3, settings={"materialise": settings})
 
 
@@ -50,8 +50,9 @@ def test_required_cord_is_the_thinnest_that_carries_the_force():
     assert c.working_load(2.5) >= F and c.EA * 0.005 >= F
     p = CATALOGUE[i - 1]
     assert p.working_load(2.5) < F or p.EA * 0.005 < F
-    with pytest.raises(InputError, match="exceeds the strongest cord"):
-        required_cord(1e9)
+    # beyond the catalogue: the strongest cord, which then carries more than its working load
+    strongest = CATALOGUE[required_cord(1e9)]
+    assert strongest is CATALOGUE[-1] and strongest.working_load(2.5) < 1e9
 
 
 def test_rest_length_reproduces_the_force_of_the_fem_cable():
@@ -120,12 +121,12 @@ def test_selection_free_edges_creases_and_key_lists():
 
 
 def test_settings_are_checked_with_their_key():
-    scene = Scene(settings={"materialise": {"edge_cables": [[0, 1, 2]], "crease_cables": False, "cable_sizes": 2}})
+    scene = FormworkScene(settings={"materialise": {"edge_cables": [[0, 1, 2]], "crease_cables": False, "cable_sizes": 2}})
     s = MaterialiseSettings.from_scene(scene)
     assert s.edge_cables == [[0, 1, 2]] and s.crease_cables is False and s.cable_sizes == 2
     for bad in ({"edge_cables": "yes"}, {"cable_sizes": 0}, {"cable_strain": 0.5}, {"cable_safety_factor": 0.5}):
         with pytest.raises(SceneError, match="settings.materialise." + next(iter(bad))):
-            MaterialiseSettings.from_scene(Scene(settings={"materialise": bad}))
+            MaterialiseSettings.from_scene(FormworkScene(settings={"materialise": bad}))
 
 
 # -- the adjoint gradient w.r.t. the cables' rest lengths -----------------------------------------

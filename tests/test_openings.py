@@ -10,7 +10,7 @@ from compas_pneuform import api
 from compas_pneuform.errors import InputError
 from compas_pneuform.errors import SingularSystemError
 from compas_pneuform.fdm.equilibrium import FDMData
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 
 def oculus_dome(n_par=12, n_hoops=3, R=4.0, r0=1.2, rise=2.0):
@@ -33,7 +33,7 @@ def oculus_dome(n_par=12, n_hoops=3, R=4.0, r0=1.2, rise=2.0):
 
 def test_fit_of_a_vault_with_a_free_opening():
     mesh, rim = oculus_dome()
-    s = Scene(target=mesh, supports="mesh", effects=[{"type": "pressure", "pressure": 1000.0},
+    s = FormworkScene(target=mesh, supports="mesh", effects=[{"type": "pressure", "pressure": 1000.0},
                                                      {"type": "concrete", "thickness": 0.02, "density": 1600.0}])
     fitted, report = api.fit(s)
     assert report["converged"] and report["met"], report["message"]

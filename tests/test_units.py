@@ -15,7 +15,7 @@ from compas_pneuform import api
 from compas_pneuform import cli
 from compas_pneuform.errors import SceneError
 from compas_pneuform.pipeline import run
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 
 MM = 1000.0
 
@@ -40,7 +40,7 @@ def in_metres(mesh):
 def scene(scale=1.0, units=None, target=None, **materialise):
     effects = [{"type": "pressure", "pressure": 1000.0}, {"type": "concrete", "thickness": 0.02, "density": 1600.0}]
     settings = {"materialise": dict({"maxiter": 30, "grouped_maxiter": 20, "norm_maxiter": 10}, **materialise)}
-    return Scene(target=vault(scale) if target is None else target, supports="boundary", effects=effects, units=units,
+    return FormworkScene(target=vault(scale) if target is None else target, supports="boundary", effects=effects, units=units,
                  material={"E": 5e7, "nu": 0.38, "thickness": 1e-3}, materials=2, settings=settings)
 
 
@@ -118,7 +118,7 @@ def test_rest_membrane_in_mm_simulates_back_to_the_reported_shape(runs, tmp_path
     rest = Mesh.from_json(str(out_mm / "grouped_rest.json"))
     inflated = Mesh.from_json(str(out_mm / "grouped_inflated.json"))
     thickness = [rest.face_attribute(f, "thickness") for f in rest.faces()]
-    s = Scene(target=None, membrane=rest, supports="mesh", units="mm", thickness=thickness,
+    s = FormworkScene(target=None, membrane=rest, supports="mesh", units="mm", thickness=thickness,
               effects=[{"type": "pressure", "pressure": rep_mm["grouped"]["pressure"]},
                        {"type": "concrete", "thickness": 0.02, "density": 1600.0}],
               material={"E": 5e7, "nu": 0.38}, settings={"simulate": {"tol": 1e-12}})

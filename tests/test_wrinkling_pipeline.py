@@ -12,7 +12,7 @@ from compas_pneuform.errors import SceneError
 from compas_pneuform.fem.membrane import MembraneModel
 from compas_pneuform.materialise.optimise import _result
 from compas_pneuform.plotting import plot_wrinkling
-from compas_pneuform.scene import Scene
+from compas_pneuform.scene import FormworkScene
 from compas_pneuform.workflow import export
 from compas_pneuform.workflow.settings import MaterialiseSettings
 
@@ -124,7 +124,7 @@ def stretched_square(n=4, lx=1.05, ly=0.98, **material):
     for k in m.vertices_on_boundary():
         x, y, _ = m.vertex_coordinates(k)
         m.vertex_attribute(k, "anchor", [lx * x, ly * y, 0.0])
-    return Scene(membrane=m, supports="boundary", effects=[],
+    return FormworkScene(membrane=m, supports="boundary", effects=[],
                  material=dict({"E": 1e6, "nu": 0.3, "thickness": 1e-3}, **material))
 
 

@@ -268,8 +268,8 @@ def make_scene(*, target, supports=None, pressure=None, concrete_thickness=None,
 
     Returns
     -------
-    Scene or dict
-        A :class:`~compas_pneuform.scene.Scene` where it can be built (numpy available), else the
+    FormworkScene or dict
+        A :class:`~compas_pneuform.scene.FormworkScene` where it can be built (numpy available), else the
         equivalent scene-file dict with inline meshes (the RPC server builds the Scene).
     """
     target = to_mesh(target, "target")
@@ -302,14 +302,16 @@ def make_scene(*, target, supports=None, pressure=None, concrete_thickness=None,
     if settings:
         data["settings"] = settings
     try:
-        from compas_pneuform.scene import Scene
+        from compas_pneuform.scene import FormworkScene
     except ImportError:
         return data
-    return Scene.from_dict(data)
+    return FormworkScene.from_dict(data)
 
 
 def deviation_colors(values, vmax=None):
     """Colours from blue (0) over yellow to red (``vmax``, default the largest value).
+
+    The deviation map of :mod:`compas_pneuform.colors` (None or NaN: grey).
 
     Parameters
     ----------
@@ -327,15 +329,9 @@ def deviation_colors(values, vmax=None):
     >>> [c.hex for c in deviation_colors([0.0, 0.5, 1.0])]
     ['#0000ff', '#ffff00', '#ff0000']
     """
-    from compas.colors import Color
-    from compas.colors import ColorMap
+    from compas_pneuform import colors
 
-    values = [float(v) for v in values]
-    top = float(vmax) if vmax else max(values + [0.0])
-    cmap = ColorMap.from_three_colors(Color.blue(), Color.yellow(), Color.red())
-    if top <= 0:
-        return [cmap(0.0) for _ in values]
-    return [cmap(min(max(v / top, 0.0), 1.0)) for v in values]
+    return colors.deviation_colors(values, vmax)
 
 
 def to_rhino_mesh(mesh, vertexcolors=None):

@@ -79,25 +79,21 @@ CATALOGUE = tuple(_cord(d) for d in DIAMETERS_MM)
 
 def required_cord(force, *, strain=0.005, safety_factor=SAFETY_FACTOR, catalogue=CATALOGUE):
     """Index of the thinnest cord that carries ``force`` (N) within its working load and at a
-    strain of at most ``strain`` (EA strain >= force).
-
-    Raises
-    ------
-    InputError
-        When no cord of the catalogue is strong or stiff enough.
+    strain of at most ``strain`` (EA strain >= force); the strongest cord when none does (the
+    reports then flag the cable as ``overloaded``: utilisation above 1).
 
     Examples
     --------
     >>> CATALOGUE[required_cord(12.0e3)].diameter
     0.008
+    >>> required_cord(1e12) == len(CATALOGUE) - 1
+    True
     """
     F = float(force)
     for i, cord in enumerate(catalogue):
         if cord.working_load(safety_factor) >= F and cord.EA * strain >= F:
             return i
-    raise InputError("cables: a force of {:.4g} N exceeds the strongest cord of the catalogue ({}: working load "
-                     "{:.4g} N at safety factor {:g})".format(F, catalogue[-1].name,
-                                                               catalogue[-1].working_load(safety_factor), safety_factor))
+    return len(catalogue) - 1
 
 
 def group_cords(required, lengths, k, catalogue=CATALOGUE):

@@ -2,7 +2,7 @@
 
 The numerics always run in metres: the coordinates of the target and of a rest membrane (and
 the rest lengths of scene cables) are multiplied by the scene's
-:attr:`~compas_pneuform.scene.Scene.length_scale` on the way in. On the way out, these come back
+:attr:`~compas_pneuform.scene.FormworkScene.length_scale` on the way in. On the way out, these come back
 in the scene's unit:
 
 * every mesh written: vertex coordinates and the vertex attributes ``deviation``, ``anchor`` and
