@@ -1,6 +1,8 @@
 """Every stage says whether it met the target (max deviation within target_ratio of the span), and
 a stage stopped at an iteration limit says so in words."""
 
+import json
+
 import numpy as np
 import pytest
 import scipy.optimize
@@ -9,6 +11,9 @@ from compas_pneuform import api
 from compas_pneuform import cli
 from compas_pneuform.errors import SceneError
 from compas_pneuform.pipeline import run
+from compas_pneuform.workflow.compute import fit_stage
+from compas_pneuform.workflow.deadends import StageFailure
+from compas_pneuform.workflow.export import write_failure
 from compas_pneuform.workflow.report import stage_message
 from compas_pneuform.workflow.settings import MaterialiseSettings
 
@@ -64,3 +69,17 @@ def test_cli_warns_and_strict_exits_3_when_the_target_is_missed(tmp_path, capsys
     err = capsys.readouterr().err
     assert "misses the target" in err
     assert cli.main(["run", str(path), "-o", str(tmp_path / "out2"), "--strict"]) == 3
+
+
+def test_a_failed_stage_still_writes_the_fit_and_a_report(tmp_path):
+    """What a failed pipeline writes (the failure here is raised by hand after a real fit)."""
+    fit = fit_stage(scene(scale=1000.0, units="mm"))
+    failure = StageFailure("initial: no equilibrium at vertices [6, 7]", stage="initial", partial={"fit": fit},
+                           vertices=[6, 7])
+    rep = write_failure(failure, str(tmp_path))
+    on_disk = json.load(open(tmp_path / "report.json"))
+    assert on_disk == rep
+    assert rep["failed"] == {"stage": "initial", "error": "initial: no equilibrium at vertices [6, 7]", "vertices": [6, 7]}
+    assert rep["converged"] is False and rep["met"] is False and rep["units"] == "mm"
+    assert rep["fit"]["span"] == pytest.approx(1000.0 * fit.span)
+    assert (tmp_path / "fit.json").exists() and (tmp_path / "fig_forcedensities.png").exists()

@@ -315,7 +315,7 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
     fit = fit_stage(scene, progress=progress)
     report = fit.to_report()
     say("fit", "fit: max deviation {:.4g} m ({:.3%} of span)".format(report["max_deviation"], report["max_deviation_ratio"] or 0))
-    stage = "initial"
+    stage, mstage = "initial", None
     try:
         mstage = materialise_stage(fit, ms, mat, say)
         stage = "group"
@@ -325,8 +325,9 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
         e.partial["fit"] = fit
         raise
     except (ConvergenceError, NoEquilibriumError) as e:  # a solver failed later: the same one line, what there is kept
+        partial = {"fit": fit} if mstage is None else {"fit": fit, "materialise": mstage, "settings": ms}
         raise StageFailure("{}: {}".format("materialise" if stage == "initial" else stage, one_line(e)),
-                           stage="materialise" if stage == "initial" else stage, partial={"fit": fit}) from None
+                           stage="materialise" if stage == "initial" else stage, partial=partial) from None
     cables = cable_net(edges=fit.edges, forces=fit.forces, lengths=fit.lengths, EA=float(ms.cable_EA))
     return PipelineResult(scene=scene, settings=ms, material=mat, fit=fit, materialise=mstage, grouped=gstage,
                           cables=cables, time_s=time.perf_counter() - start)

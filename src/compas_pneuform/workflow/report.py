@@ -265,6 +265,9 @@ def failure_report(failure):
     ``converged``/``met`` false (lengths in metres; see :mod:`~compas_pneuform.workflow.units`)."""
     fit = failure.partial.get("fit")
     report = {"fit": fit_report(fit)} if fit is not None else {}
+    m = failure.partial.get("materialise")
+    if m is not None:  # the group stage failed: the per-face result is kept
+        report["materialise"] = fem_section(m.result, fit.span, float(failure.partial["settings"].target_ratio))
     report.update({
         "failed": {"stage": failure.stage, "error": " ".join(str(failure).split()), "vertices": list(failure.vertices)},
         "converged": False,
