@@ -11,7 +11,10 @@ from compas_pneuform import materialise as mt
 from compas_pneuform.errors import SceneError
 from compas_pneuform.fem.membrane import MembraneModel
 from compas_pneuform.materialise.optimise import _result
+from compas_pneuform.plotting import plot_taut_tradeoff
 from compas_pneuform.plotting import plot_wrinkling
+from compas_pneuform.study import COLUMNS
+from compas_pneuform.study import SWEEPS
 from compas_pneuform.scene import Scene
 from compas_pneuform.workflow import export
 from compas_pneuform.workflow.settings import MaterialiseSettings
@@ -188,4 +191,15 @@ def test_tension_field_in_the_membrane_meshes_the_vtu_and_the_figure(tmp_path):
     assert np.allclose(back.cell_data["wrinkle_direction"][0], d)
     png = tmp_path / "fig_wrinkling.png"
     plot_wrinkling(str(png), vertices=res.vertices, triangles=pb.tri.triangles, state=state, direction=d)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_study_sweeps_the_taut_weight_and_plots_the_trade_off(tmp_path):
+    setting, values = SWEEPS["taut"]
+    assert setting == "taut_weight" and 0.0 in values
+    assert {"taut_weight", "wrinkled_area_ratio", "slack_area_ratio"} <= set(COLUMNS)
+    rows = [{"taut_weight": 0.0, "wrinkled_area_ratio": 0.23, "max_deviation": 0.0018},
+            {"taut_weight": 1000.0, "wrinkled_area_ratio": 0.05, "max_deviation": 0.0022}]
+    png = tmp_path / "tradeoff.png"
+    plot_taut_tradeoff(rows, str(png))
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
