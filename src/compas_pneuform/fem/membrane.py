@@ -72,90 +72,17 @@ the absolute max-norm of the free residual in N.
 from __future__ import annotations
 
 import time
-from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..constants import GRAVITY
-from ..errors import ConvergenceError, InputError
 from .. import _core
+from ..errors import ConvergenceError, InputError
+from .result import MembraneResult, check_array
 
 __all__ = ["MembraneModel", "MembraneResult", "simulate_membrane"]
 
-
-
-class MembraneResult(NamedTuple):
-    """Result of a membrane simulation (SI units).
-
-    Attributes
-    ----------
-    vertices : (n, 3) ndarray
-        Deformed positions (the last accepted load step if not converged).
-    converged : bool
-    iterations : int
-        Newton iterations over all load steps (failed attempts included).
-    residual : float
-        Max-norm of the free residual (N) at the last iterate.
-    residual_history : list of float
-        Max-norm of the free residual at every Newton iterate, in order.
-    load_steps : int
-        Accepted load steps (1 when the full load converged at once).
-    stress : (f, 2) ndarray
-        Principal values of ``F S F^T / J`` per face (Pa): membrane force per current length
-        divided by the rest thickness (true Cauchy stress if the thickness were unchanged); the
-        relaxed stresses (no compression) with ``wrinkling=True``.
-    membrane_forces : (f, 2) ndarray
-        Principal membrane forces per face (N/m), ``stress * thickness``.
-    reactions : (n, 3) ndarray
-        Support forces at fixed dofs (N), zero at free dofs.
-    load_factor : float
-        Fraction of the load reached (1.0 when converged).
-    time_s : float
-        Wall time of the solve.
-    info : dict
-        Details: ``criterion`` ("tolerance", "round-off floor" or "not converged"),
-        ``residual_floor`` (N), step iterations, load factors, factorisations, regularisation
-        history, timings. With ``wrinkling=True`` also the tension field of the final state:
-        ``state`` (f,) int (0 taut, 1 wrinkled, 2 slack), ``wrinkle_direction`` (f, 3) unit
-        tension direction of the wrinkled faces in the deformed configuration (zero otherwise),
-        ``wrinkled_area_ratio`` and ``slack_area_ratio`` (fractions of the rest area).
-    cable_forces : (m,) ndarray
-        Axial force of each cable (N, >= 0); empty without cables.
-    cable_slack : (m,) bool ndarray
-        True for a cable no longer than its rest length (it carries nothing).
-    cable_strain : (m,) ndarray
-        Engineering strain ``(l - l0) / l0`` of each cable (negative when slack).
-    """
-
-    vertices: np.ndarray
-    converged: bool
-    iterations: int
-    residual: float
-    residual_history: list
-    load_steps: int
-    stress: np.ndarray
-    membrane_forces: np.ndarray
-    reactions: np.ndarray
-    load_factor: float
-    time_s: float
-    info: dict
-    cable_forces: np.ndarray = np.zeros(0)
-    cable_slack: np.ndarray = np.zeros(0, dtype=bool)
-    cable_strain: np.ndarray = np.zeros(0)
-
-
-def _array(value, shape, name, dtype=float):
-    try:
-        a = np.array(value, dtype=dtype)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a numeric array of shape {shape}") from None
-    if a.ndim != len(shape) or any(s is not None and s != t for s, t in zip(shape, a.shape)):
-        raise InputError(f"{name} must have shape {shape}, got {a.shape}")
-    if dtype is float and not np.all(np.isfinite(a)):
-        bad = np.argwhere(~np.isfinite(a))[0]
-        raise InputError(f"{name} contains NaN or inf (at index {tuple(int(i) for i in bad)})")
-    return a
 
 
 class MembraneModel:
@@ -201,12 +128,12 @@ class MembraneModel:
 
     def __init__(self, *, rest_vertices, triangles, fixed, E, nu, fixed_dofs=None, pressure_model="auto", wrinkling=False,
                  cables=None):
-        rest = _array(rest_vertices, (None, 3), "rest_vertices")
+        rest = check_array(rest_vertices, (None, 3), "rest_vertices")
         n = len(rest)
         if triangles is None or (np.size(triangles) == 0 and cables is not None):
             triangles = np.zeros((0, 3), dtype=np.int64)
-        tris = _array(triangles, (None, 3), "triangles", dtype=np.int64)
-        cab = np.zeros((0, 2), dtype=np.int64) if cables is None or np.size(cables) == 0 else _array(
+        tris = check_array(triangles, (None, 3), "triangles", dtype=np.int64)
+        cab = np.zeros((0, 2), dtype=np.int64) if cables is None or np.size(cables) == 0 else check_array(
             cables, (None, 2), "cables", dtype=np.int64)
         if n == 0 or (len(tris) == 0 and len(cab) == 0):
             raise InputError("rest_vertices and triangles (or cables) must not be empty")
@@ -221,7 +148,7 @@ class MembraneModel:
         if len(bad):
             i, j = bad[0]
             raise InputError(f"triangles[{i}][{j}] = {tris[i, j]} is not a vertex index (0..{n - 1})")
-        fixed = np.atleast_1d(_array(fixed, (None,), "fixed", dtype=np.int64))
+        fixed = np.atleast_1d(check_array(fixed, (None,), "fixed", dtype=np.int64))
         badf = fixed[(fixed < 0) | (fixed >= n)]
         if len(badf):
             raise InputError(f"fixed vertex {badf[0]} is out of range 0..{n - 1}")
@@ -236,7 +163,7 @@ class MembraneModel:
         mask = np.zeros((n, 3), dtype=bool)
         mask[fixed] = True
         if fixed_dofs is not None:
-            mask |= _array(fixed_dofs, (n, 3), "fixed_dofs", dtype=bool)
+            mask |= check_array(fixed_dofs, (n, 3), "fixed_dofs", dtype=bool)
         try:
             self._core = _core.Model(rest, tris.astype(np.int32), mask, float(E), float(nu), wrinkling=bool(wrinkling),
                                      cables=cab.astype(np.int32))
@@ -270,7 +197,7 @@ class MembraneModel:
 
     def set_rest_vertices(self, rest_vertices):
         """Replace the rest shape (m); keeps the sparsity pattern and symbolic factorisation."""
-        rest = _array(rest_vertices, (self.num_vertices, 3), "rest_vertices")
+        rest = check_array(rest_vertices, (self.num_vertices, 3), "rest_vertices")
         try:
             self._core.set_rest(rest)
         except ValueError as e:
@@ -337,7 +264,7 @@ class MembraneModel:
                 raise InputError(f"{name}: the model has {m} cables; give one value ({unit}) or one per cable")
             return np.zeros(0) if not m else default
         a = np.broadcast_to(np.asarray(value, dtype=float), (m,)) if np.ndim(value) == 0 else value
-        a = _array(a, (m,), name)
+        a = check_array(a, (m,), name)
         bad = np.flatnonzero(~(a > 0))
         if len(bad):
             raise InputError(f"{name} of cable {bad[0]} must be positive ({unit}), got {a[bad[0]]}")
@@ -351,7 +278,7 @@ class MembraneModel:
                 raise InputError("thickness: give the membrane thickness (m), one value or one per face")
             thickness = np.zeros(0)
         t = np.broadcast_to(np.asarray(thickness, dtype=float), (f,)) if np.ndim(thickness) == 0 else thickness
-        t = _array(t, (f,), "thickness")
+        t = check_array(t, (f,), "thickness")
         if np.any(t <= 0):
             raise InputError(f"thickness of face {int(np.argmax(t <= 0))} must be positive (m)")
         for name, v in (("pressure", pressure), ("area_load", area_load), ("membrane_density", membrane_density)):
@@ -359,7 +286,7 @@ class MembraneModel:
                 raise InputError(f"{name} must be finite, got {v}")
         if membrane_density < 0:
             raise InputError(f"membrane_density must be >= 0 kg/m^3, got {membrane_density}")
-        pl = np.zeros((0, 3)) if point_loads is None else _array(point_loads, (self.num_vertices, 3), "point_loads")
+        pl = np.zeros((0, 3)) if point_loads is None else check_array(point_loads, (self.num_vertices, 3), "point_loads")
         return _core.Loads(
             thickness=np.ascontiguousarray(t),
             pressure=float(pressure),
@@ -377,7 +304,7 @@ class MembraneModel:
         x = np.asarray(x, dtype=float)
         if x.shape == (3 * self.num_vertices,):
             x = x.reshape(-1, 3)
-        return _array(x, (self.num_vertices, 3), "x")
+        return check_array(x, (self.num_vertices, 3), "x")
 
     # -- simulation ---------------------------------------------------------------------------
     def solve(
@@ -436,12 +363,12 @@ class MembraneModel:
         t0 = time.perf_counter()
         cable_kw = {"cable_EA": cable_EA, "cable_rest_length": cable_rest_length}
         loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads, **cable_kw)
-        start = self.rest_vertices.copy() if x0 is None else _array(x0, (self.num_vertices, 3), "x0")
+        start = self.rest_vertices.copy() if x0 is None else check_array(x0, (self.num_vertices, 3), "x0")
         target = start.copy()
         if fixed_positions is None:
             target[self.fixed] = self.rest_vertices[self.fixed]
         else:
-            target[self.fixed] = _array(fixed_positions, (len(self.fixed), 3), "fixed_positions")
+            target[self.fixed] = check_array(fixed_positions, (len(self.fixed), 3), "fixed_positions")
         if x0 is None:
             start[self.fixed] = target[self.fixed]
         x, info = self._core.solve(start, target, loads, tol=float(tol), maxiter=int(maxiter), load_stepping=bool(load_stepping))
