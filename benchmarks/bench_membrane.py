@@ -48,27 +48,15 @@ import sys
 import time
 
 import numpy as np
-from scipy.spatial import Delaunay
 
 from compas_pneuform.fem.membrane import MembraneModel
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
+from test_membrane_meshes import disc  # noqa: E402  (the tests' mesh generators)
+from test_wrinkling_validation import A_HUB, B_RIM, annulus_mesh  # noqa: E402
+
 E, NU, H, A, LOAD = 1e6, 0.3, 1e-3, 1.0, 1e-3  # p a / (E h) = 1e-3
 K_HENCKY = 0.6534
-
-
-def disc(a, rings):
-    pts = [[0.0, 0.0]]
-    for i in range(1, rings + 1):
-        m = 6 * i
-        t = 2 * np.pi * np.arange(m) / m + (np.pi / m if i % 2 else 0.0)
-        pts += list(np.c_[a * i / rings * np.cos(t), a * i / rings * np.sin(t)])
-    pts = np.array(pts)
-    tri = Delaunay(pts).simplices.copy()
-    p = pts[tri]
-    cross = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])
-    tri[cross < 0] = tri[cross < 0][:, [0, 2, 1]]
-    rim = np.where(np.hypot(pts[:, 0], pts[:, 1]) > a * (1 - 1e-9))[0]
-    return np.c_[pts, np.zeros(len(pts))], tri, rim
 
 
 def run_ours(V, T, rim, p):
@@ -278,26 +266,10 @@ ANN_A, ANN_B, ANN_STRETCH, ANN_M = 1.0, 50.0, 1.0 + 1e-4, 3.0
 
 
 def annulus(nth, seed=1):
-    """Polar mesh of the annulus ANN_A <= r <= ANN_B: rings in geometric progression of ratio about
-    1 + 6.4 / nth, nth vertices per ring (every other ring turned by half a step), interior
-    vertices moved radially at random by up to 0.3 of the ring spacing. Returns V, T, hub, rim."""
-    q = 6.4 / nth
-    nr = int(np.ceil(np.log(ANN_B / ANN_A) / np.log(1 + q)))
-    radii = ANN_A * (ANN_B / ANN_A) ** (np.arange(nr + 1) / nr)
-    rng = np.random.default_rng(seed)
-    pts, tris = [], []
-    for i, r in enumerate(radii):
-        t = 2 * np.pi * (np.arange(nth) + 0.5 * (i % 2)) / nth
-        rr = np.full(nth, r)
-        if 0 < i < nr:
-            rr *= 1 + 0.3 * np.log(ANN_B / ANN_A) / nr * rng.uniform(-1, 1, nth)
-        pts.append(np.c_[rr * np.cos(t), rr * np.sin(t), np.zeros(nth)])
-    for i in range(nr):
-        for j in range(nth):
-            a0, a1 = i * nth + j, i * nth + (j + 1) % nth
-            b0, b1 = a0 + nth, a1 + nth
-            tris += [[a0, a1, b0], [a1, b1, b0]] if i % 2 == 0 else [[a0, a1, b1], [a0, b1, b0]]
-    return np.vstack(pts), np.array(tris), np.arange(nth), np.arange(nr * nth, (nr + 1) * nth)
+    """Polar mesh of the annulus ANN_A <= r <= ANN_B, rings of ratio about 1 + 6.4 / nth (the
+    validation test's mesh: tests/test_wrinkling_validation.annulus_mesh). Returns V, T, hub, rim."""
+    assert (ANN_A, ANN_B) == (A_HUB, B_RIM)
+    return annulus_mesh(6.4 / nth, nth, seed)
 
 
 def annulus_targets(V, hub, rim, beta):

@@ -3,11 +3,11 @@ finite differences (1e-6 relative) and an independent membrane solve. SI units."
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 from scipy.optimize import brentq
 
 from compas_pneuform.errors import InputError
 from compas_pneuform.fem.membrane import MembraneModel
+from fd import central, rel
 
 BAND = 1e-5  # Green-Lagrange strain width of the smoothed slack/taut transition (cpp/core/cable.hpp)
 
@@ -17,19 +17,6 @@ def axial_force(l, l0, EA):
     return EA * (l * l - l0 * l0) / (2 * l0 * l0) * l / l0
 
 
-def rel(a, b):
-    return np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(np.asarray(b))
-
-
-def central(f, x, h):
-    x = np.asarray(x, float).ravel()
-    cols = []
-    for i in range(len(x)):
-        xp, xm = x.copy(), x.copy()
-        xp[i] += h
-        xm[i] -= h
-        cols.append((np.asarray(f(xp)) - np.asarray(f(xm))) / (2 * h))
-    return np.array(cols).T
 
 
 # -- a pre-tensioned cable under a mid-span point load ---------------------------------------

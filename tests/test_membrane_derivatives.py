@@ -7,6 +7,7 @@ import scipy.sparse as sp
 
 from compas_pneuform.fem.membrane import MembraneModel
 from test_membrane_meshes import disc
+from fd import central, rel
 
 E, NU = 2e5, 0.38
 
@@ -26,19 +27,6 @@ def setup(pressure_model="auto"):
     return model, x, loads
 
 
-def rel(a, b):
-    return np.linalg.norm(np.asarray(a) - np.asarray(b)) / np.linalg.norm(np.asarray(b))
-
-
-def central(f, x, h):
-    x = np.asarray(x, float).ravel()
-    cols = []
-    for i in range(len(x)):
-        xp, xm = x.copy(), x.copy()
-        xp[i] += h
-        xm[i] -= h
-        cols.append((np.asarray(f(xp)) - np.asarray(f(xm))) / (2 * h))
-    return np.array(cols).T
 
 
 def test_gradient_is_the_derivative_of_the_energy():

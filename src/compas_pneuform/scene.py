@@ -135,7 +135,7 @@ class FormworkScene(Data):
 
     @property
     def __data__(self):
-        return {
+        data = {
             "target": self.target,
             "supports": self.supports,
             "effects": self.effects,
@@ -145,8 +145,10 @@ class FormworkScene(Data):
             "materials": self.materials,
             "settings": self.settings,
             "cables": self.cables,
-            "units": self.units,
         }
+        if self.units is not None:  # written only when the scene names its units ("m" otherwise)
+            data["units"] = self.units
+        return data
 
     @classmethod
     def __from_data__(cls, data, folder=None):
