@@ -28,6 +28,7 @@ import sys
 import traceback
 
 from . import api
+from . import bundled
 from . import study
 from .errors import InputError
 from .errors import PneuformError
@@ -151,8 +152,6 @@ def _example(parser):
     parser.add_argument("--force", action="store_true", help="overwrite files that exist")
 
     def handler(args):
-        from . import bundled
-
         if args.name is None:
             for name in bundled.example_names():
                 print(bundled.describe(name))
@@ -175,14 +174,10 @@ def _demo(parser):
     parser.add_argument("--progress", action="store_true", help="show progress")
 
     def handler(args):
-        from . import bundled
-        from .pipeline import run
-        from .scene import FormworkScene
-
         name = args.scene or bundled.DEMO
         paths = bundled.copy_example(name, args.output, force=args.force, settings=bundled.QUICK if args.quick else None)
         result = os.path.join(args.output, "result")
-        report = run(FormworkScene.from_json(paths[0]), result, progress=args.progress)
+        report = run_pipeline(FormworkScene.from_json(paths[0]), result, progress=args.progress)
         summary = {k: {key: report[k][key] for key in ("converged", "max_deviation", "max_deviation_ratio")}
                    for k in ("fit", "materialise", "grouped")}
         print("pneuform demo: {} -> {}: {}".format(paths[0], os.path.join(result, "report.json"), json.dumps(summary)))
