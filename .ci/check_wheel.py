@@ -14,7 +14,7 @@ clone, and use it there without the clone.
    sources are in the installed package with their ``# r:`` line;
 5. ``compas.rpc.Proxy("compas_pneuform.rpc", python=<the venv's python>, ...)`` with
    ``service="compas_pneuform.rpc_server"`` and with compas' default service: fits a scene dict and
-   answers a bad one with an error whose (last) line names the field.
+   answers a bad one with one error line that names the field.
 
 Prints one line per check and exits non-zero at the first failure. Used by tests/test_packaging.py.
 """
@@ -179,8 +179,9 @@ def check_fresh_venv(wheel, work):
             fail("the proxy's fit is wrong: {}".format(out))
         if not (out["last"].split(": ", 1)[0].endswith("SceneError") and "supports" in out["last"]):
             fail("bad scene: last error line {!r}".format(out["last"]))
-        if service and out["error_lines"] != 1:
-            fail("bad scene through compas_pneuform.rpc_server: {} lines, expected one".format(out["error_lines"]))
+        if out["error_lines"] != 1:
+            fail("bad scene through {}: {} lines, expected one".format(service or "compas' default service",
+                                                                         out["error_lines"]))
         step("compas.rpc.Proxy(service={!r}) on the venv's python: fit max deviation {:.3g} m; bad scene -> {!r}".format(
             service or "compas default", out["max_deviation"], out["last"]))
 

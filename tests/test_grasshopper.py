@@ -267,12 +267,37 @@ def test_group_component_through_rpc(sticky, monkeypatch):
     assert outputs["labels"] is None and errors(messages) == ["InputError: group: materials must be a positive integer, got -2"]
 
 
-def test_rpc_backend_without_python_says_what_to_do(sticky, monkeypatch):
+def test_rpc_backend_without_python_says_what_to_do(sticky, monkeypatch, tmp_path):
     monkeypatch.setenv("PNEUFORM_BACKEND", "rpc")
     monkeypatch.delenv("PNEUFORM_PYTHON", raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))  # no default environment there
     outputs, messages = run("Pf_Group", values=[1.0, 2.0], materials=1)
     assert outputs["labels"] is None
-    assert "PNEUFORM_PYTHON" in errors(messages)[0]
+    assert "PNEUFORM_PYTHON" in errors(messages)[0] and str(tmp_path / "pneuform-env") in errors(messages)[0]
+
+
+@pytest.mark.skipif(os.name == "nt", reason="the test's environment is a POSIX venv")
+def test_rpc_backend_finds_the_default_environment(sticky, monkeypatch, tmp_path):
+    """No python input, no PNEUFORM_PYTHON: the server runs ~/pneuform-env's interpreter, a real
+    virtual environment (here one that sees this environment's packages through a .pth file)."""
+    import site
+    import venv
+
+    env = tmp_path / "pneuform-env"
+    venv.EnvBuilder(with_pip=False, symlinks=True).create(str(env))
+    pure = subprocess.run([str(env / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    with open(os.path.join(pure, "outer.pth"), "w") as f:
+        f.write("\n".join(site.getsitepackages()) + "\n")
+    monkeypatch.setenv("PNEUFORM_BACKEND", "rpc")
+    monkeypatch.delenv("PNEUFORM_PYTHON", raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert ghpython.find_interpreter() == str(env / "bin" / "python")
+    outputs, messages = run("Pf_Group", values=[1.0, 1.5, 3.0, 3.5], materials=2)
+    assert messages == [] and outputs["labels"] == [0, 0, 1, 1]
+    server = sticky[ghpython.STICKY_KEY]
+    assert server.python == str(env / "bin" / "python")
+    assert server.proxy().version()["executable"] == str(env / "bin" / "python")
 
 
 def test_simulate_component(barrel):

@@ -65,8 +65,9 @@ def test_stock_proxy_starts_this_service(autoreload):
 
 
 def test_stock_proxy_with_the_default_compas_service():
-    """Without ``service=``, compas' own server imports ``compas_pneuform.rpc``: it fits, and a
-    bad scene ends in one readable line (compas' default service sends its whole traceback)."""
+    """Without ``service=``, compas' own server imports ``compas_pneuform.rpc``: it fits, a bad
+    scene raises one readable line (compas' dispatcher sends ``traceback.format_exc()``), and an
+    internal failure afterwards still carries its traceback."""
     port = _free_port()
     with Proxy("compas_pneuform.rpc", python=sys.executable, port=port, autoreload=False,
                capture_output=False) as proxy:
@@ -76,10 +77,15 @@ def test_stock_proxy_with_the_default_compas_service():
         assert 0.0 <= out["report"]["max_deviation"] < 0.05 * out["report"]["span"]
         with pytest.raises(RPCServerError) as info:
             proxy.fit(dict(_scene_dict(), supports=3.5))
-        last = str(info.value).strip().splitlines()[-1]
-        assert last.startswith("compas_pneuform.errors.SceneError: ") or last.startswith("SceneError: ")
-        assert "supports" in last
+        text = str(info.value).strip()
+        assert len(text.splitlines()) == 1, text
+        assert text.startswith("compas_pneuform.errors.SceneError: ") and "supports" in text
         assert proxy.ping() == "pong"
+        with pytest.raises(RPCServerError) as info:  # not a user error: its traceback stays
+            proxy.ping(1)  # TypeError: ping takes no argument
+        assert str(info.value).startswith("Traceback (most recent call last):")
+        out = proxy.fit(_scene_dict())  # and the server goes on serving
+        assert out["mesh"].number_of_vertices() == 315
 
 
 # ------------------------------------------------------------------------------

@@ -8,8 +8,9 @@ A component calls :func:`call` with the name of a function of :mod:`compas_pneuf
 * in-process when this Python can run the numerics (the package's modules and the compiled FEM
   import: the environment compas_pneuform was installed into), or
 * through a loopback RPC server started with the interpreter of the environment where
-  compas_pneuform is installed: the components' ``python`` input or the ``PNEUFORM_PYTHON``
-  environment variable. The server is kept in Grasshopper's ``sticky``
+  compas_pneuform is installed: the components' ``python`` input, the ``PNEUFORM_PYTHON``
+  environment variable, or a default environment (:func:`find_interpreter`: ``~/pneuform-env``
+  or a conda environment named ``pneuform``). The server is kept in Grasshopper's ``sticky``
   dict and reused while it answers.
 
 ``PNEUFORM_BACKEND`` = ``auto`` (default) | ``local`` | ``rpc`` forces one path.
@@ -30,6 +31,8 @@ import shutil
 __all__ = [
     "STICKY_KEY",
     "local_available",
+    "find_interpreter",
+    "default_environments",
     "sticky",
     "server",
     "call",
@@ -74,18 +77,72 @@ def sticky():
     return scriptcontext.sticky
 
 
-def _interpreter(python):
+#: Names of the environments looked for when neither a ``python`` input nor ``PNEUFORM_PYTHON`` is given.
+DEFAULT_ENVIRONMENTS = ("pneuform-env", "pneuform")
+
+
+def default_environments(home=None):
+    """Interpreters of the default environments, in the order they are tried.
+
+    ``~/pneuform-env`` (the virtual environment docs/install.md creates), then conda/mamba
+    environments named ``pneuform`` or ``pneuform-env`` under ``~/miniconda3``, ``~/anaconda3``,
+    ``~/miniforge3``, ``~/mambaforge`` and ``~/.conda``.
+
+    Parameters
+    ----------
+    home : str, optional
+        The user's home folder (default ``~``).
+
+    Returns
+    -------
+    list of str
+        Candidate interpreter paths (they need not exist).
+    """
+    home = os.path.expanduser("~") if home is None else home
+    exe = ("Scripts", "python.exe") if os.name == "nt" else ("bin", "python")
+    conda_exe = ("python.exe",) if os.name == "nt" else ("bin", "python")
+    found = [os.path.join(home, "pneuform-env", *exe)]
+    for root in ("miniconda3", "anaconda3", "miniforge3", "mambaforge", ".conda"):
+        for name in DEFAULT_ENVIRONMENTS:
+            found.append(os.path.join(home, root, "envs", name, *conda_exe))
+    return found
+
+
+def find_interpreter(python=None, home=None):
+    """The interpreter the RPC server runs: ``python``, else ``PNEUFORM_PYTHON``, else a default environment.
+
+    Parameters
+    ----------
+    python : str, optional
+        An interpreter path or a command name on ``PATH``.
+    home : str, optional
+        Home folder searched for the default environments (see :func:`default_environments`).
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    compas_pneuform.errors.PneuformError
+        None given and no default environment exists; the message lists where it looked.
+    """
     python = python or os.environ.get("PNEUFORM_PYTHON")
     if python and not os.path.isabs(python):
         python = shutil.which(python) or python
-    if not python:
-        from compas_pneuform.errors import PneuformError
+    if python:
+        return python
+    candidates = default_environments(home)
+    for candidate in candidates:
+        if os.path.isfile(candidate):
+            return candidate
+    from compas_pneuform.errors import PneuformError
 
-        raise PneuformError(
-            "compas_pneuform cannot compute in this Python (its numerics or compiled FEM do not import): give the "
-            "component's 'python' input (or the PNEUFORM_PYTHON environment variable) the python of the "
-            "environment where compas_pneuform is installed")
-    return python
+    raise PneuformError(
+        "compas_pneuform cannot compute in this Python (its numerics or compiled FEM do not import) and no "
+        "environment with it was found (looked for {}): give the component's 'python' input (or the "
+        "PNEUFORM_PYTHON environment variable) the python of the environment where compas_pneuform is "
+        "installed".format(candidates[0]))
 
 
 def server(*, python=None, store=None, restart=False):
@@ -94,7 +151,7 @@ def server(*, python=None, store=None, restart=False):
     Parameters
     ----------
     python : str, optional
-        Interpreter of the environment with compas_pneuform; default ``PNEUFORM_PYTHON``.
+        Interpreter of the environment with compas_pneuform; default :func:`find_interpreter`.
     store : dict, optional
         Where the running server is kept between solutions.
     restart : bool, optional
@@ -109,7 +166,7 @@ def server(*, python=None, store=None, restart=False):
     store = sticky() if store is None else store
     if store is None:
         raise ValueError("server: no store to keep the server in (outside Grasshopper pass store={})")
-    python = _interpreter(python)
+    python = find_interpreter(python)
     running = store.get(STICKY_KEY)
     if running is not None and (restart or running.python != python or not running.alive()):
         running.stop()
@@ -150,7 +207,7 @@ def call(name, *args, python=None, store=None, **kwargs):
         return getattr(rpc, name)(*args, **kwargs)
     store = sticky() if store is None else store
     if store is None:
-        with rpc.start_proxy(python=_interpreter(python)) as proxy:
+        with rpc.start_proxy(python=find_interpreter(python)) as proxy:
             return getattr(proxy, name)(*args, **kwargs)
     return getattr(server(python=python, store=store).proxy(), name)(*args, **kwargs)
 

@@ -372,3 +372,52 @@ def job_result(job_id):
 def job_cancel(job_id):
     """Stop a job (its worker process is terminated) and return its status."""
     return jobs.manager().cancel(job_id)
+
+
+# ==============================================================================
+# compas' stock service: user errors as one line
+# ==============================================================================
+
+
+def _served_by_compas_service():
+    """True in a process started as ``python -m compas.rpc.services.<name>`` (``Proxy`` without ``service=``)."""
+    spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+    return getattr(spec, "name", "").startswith("compas.rpc.services.")
+
+
+def _one_line_errors(function):
+    """Make ``function`` send a user error as one line through compas' stock dispatcher.
+
+    compas' dispatcher sends ``traceback.format_exc()``; for a
+    :class:`~compas_pneuform.errors.PneuformError` or :class:`~compas_pneuform.interop.jobs.JobError`
+    the wrapper sets ``sys.tracebacklimit = 0`` and drops the exception's context, so that text
+    is the one line ``"compas_pneuform.errors.SceneError: ..."``. The limit is lifted again when
+    any served function is entered, so other failures keep their traceback.
+    """
+    import functools
+
+    @functools.wraps(function)
+    def served(*args, **kwargs):
+        from compas_pneuform.errors import PneuformError
+
+        if getattr(sys, "tracebacklimit", None) == 0 and _one_line_errors.limited:
+            del sys.tracebacklimit
+        _one_line_errors.limited = False
+        try:
+            return function(*args, **kwargs)
+        except (PneuformError, jobs.JobError) as error:
+            error.__cause__ = None
+            error.__suppress_context__ = True
+            if getattr(sys, "tracebacklimit", None) is None:
+                sys.tracebacklimit = 0
+                _one_line_errors.limited = True
+            raise
+
+    return served
+
+
+_one_line_errors.limited = False
+
+if _served_by_compas_service():
+    for _name in SERVED:
+        globals()[_name] = _one_line_errors(globals()[_name])
