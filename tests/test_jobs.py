@@ -12,7 +12,6 @@ from compas.rpc import RPCServerError
 
 from compas_pneuform import bundled
 from compas_pneuform.interop import jobs
-from compas_pneuform.interop import rpc
 from compas_pneuform.pipeline import STAGES
 
 #: Report numbers compared between a job and `pneuform run` on the same scene.
@@ -42,17 +41,6 @@ def full_scene(tmp_path_factory):
     """The bundled barrel vault with its full settings (a run of a minute or more: to cancel)."""
     folder = tmp_path_factory.mktemp("barrel_full")
     return bundled.copy_example("barrel_vault", folder)[0]
-
-
-@pytest.fixture(scope="module")
-def server():
-    with rpc.start_server(python=sys.executable) as running:
-        yield running
-
-
-@pytest.fixture(scope="module")
-def proxy(server):
-    return server.proxy()
 
 
 @pytest.fixture(scope="module")

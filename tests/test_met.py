@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from compas_pneuform import api
 from compas_pneuform import cli
 from compas_pneuform.errors import SceneError
 from compas_pneuform.pipeline import run

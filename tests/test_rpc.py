@@ -23,17 +23,6 @@ BARREL = os.path.join(DATA, "barrel_vault.scene.json")
 QUICK = {"fit": {"maxiter": 40}, "materialise": {"maxiter": 10, "grouped_maxiter": 5}}
 
 
-@pytest.fixture(scope="module")
-def server():
-    with rpc.start_server(python=sys.executable) as running:
-        yield running
-
-
-@pytest.fixture(scope="module")
-def proxy(server):
-    return server.proxy()
-
-
 def _listening_addresses(pid):
     """(ip, port) of every TCP socket in LISTEN state owned by process ``pid`` (Linux /proc)."""
     inodes = set()

@@ -1,13 +1,10 @@
 """Studies survive failures: a failed run is a row with its error, drawn as such; the others go on."""
 
-import json
 import time
-
-import pytest
 
 from compas_pneuform import cli
 from compas_pneuform import plotting
-from compas_pneuform.study import COLUMNS, read_csv, to_markdown
+from compas_pneuform.study import COLUMNS, read_csv
 from compas_pneuform.study_pool import run_local
 
 from test_units import scene

@@ -12,7 +12,6 @@ import pytest
 from compas.datastructures import Mesh
 
 from compas_pneuform import api
-from compas_pneuform import cli
 from compas_pneuform.errors import SceneError
 from compas_pneuform.pipeline import run
 from compas_pneuform.scene import FormworkScene

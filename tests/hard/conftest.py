@@ -1,8 +1,13 @@
 """Every hard case must end: a test that runs longer than HANG_S seconds fails as a hang."""
 
+import os
 import signal
+import sys
 
 import pytest
+
+# the helpers of tests/ (closed forms, mesh generators) import from here too
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 HANG_S = 90
 

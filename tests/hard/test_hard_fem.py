@@ -2,30 +2,14 @@
 
 import numpy as np
 import pytest
+from closed_forms import hencky_coefficient
 from hard_helpers import flat_disc, octant
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from compas_pneuform.errors import ConvergenceError, InputError
 from compas_pneuform.fem.membrane import simulate_membrane
 from compas_pneuform.discrete.checks import check_mesh
 
 E, NU = 1.0e6, 0.3  # Pa, -
-
-
-def hencky_coefficient(nu):
-    """w0 / a = K (p a / (E t))^(1/3) of a clamped circular membrane (Hencky), by shooting on the
-    axisymmetric Foeppl membrane equations (a = E t = p = 1): r s'' + 3 s' + r / (8 s^2) = 0 with
-    s = N_r, s'(0) = 0, (1 - nu) s(1) + s'(1) = 0 (no radial displacement at the rim), w' = -r / (2 s)."""
-
-    def shoot(s0):
-        r0, c = 1e-6, -1.0 / (32 * s0 ** 2)
-        return solve_ivp(lambda r, y: [y[1], (-3 * y[1] - r / (8 * y[0] ** 2)) / r], (r0, 1.0),
-                         [s0 + c * r0 ** 2 / 2, c * r0], rtol=1e-11, atol=1e-13, dense_output=True)
-
-    s0 = brentq(lambda s0: (1 - nu) * shoot(s0).y[0, -1] + shoot(s0).y[1, -1], 0.05, 2.0, xtol=1e-14)
-    r = np.linspace(1e-6, 1.0, 20001)
-    return float(np.trapezoid(r / (2 * shoot(s0).sol(r)[0]), r))
 
 
 def test_flat_stress_free_disc_inflated_from_zero_matches_hencky():
