@@ -155,3 +155,20 @@ def test_prescribed_rim_on_a_smaller_rest_disc_gives_uniform_equibiaxial_stress(
     assert res.converged
     assert np.allclose(res.vertices, V, atol=1e-9)
     assert np.allclose(res.stress, E * (lam**2 - 1) / (2 * (1 - nu)), rtol=1e-9)
+
+
+def test_a_solve_is_bitwise_reproducible():
+    """The same model solved again (other allocations in between, so buffers land at other
+    addresses) gives the same bits: the vectorised kernels must not sum in an order that depends
+    on memory alignment. (With malloc-aligned factor storage 1 solve in 6 differed in the last bit,
+    enough to flip an optimiser's line search at the end of a materialisation.)"""
+    V, T, rim = disc(1.0, 20)
+    first = None
+    keep = []
+    for i in range(12):
+        keep.append(np.empty(1 + 3 * i))  # shifts the heap between solves
+        model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=1e6, nu=0.3)
+        x = model.solve(thickness=1e-3, pressure=1.0).vertices
+        if first is None:
+            first = x
+        assert np.array_equal(x, first), i

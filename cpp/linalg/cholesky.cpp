@@ -342,7 +342,8 @@ bool SparseCholesky::factorize(const double* Ax) {
   for (size_t q = 0; q < S.amap.size(); ++q)
     if (S.amap[q] >= 0) lx[S.amap[q]] += Ax[q];
   std::vector<int> head(ns, -1), next(ns, -1), lpos(ns, 0), map(n), rel(S.max_nsrow);
-  std::vector<double> cbuf(size_t(std::max<std::int64_t>(S.cmax, 1))), diag(S.max_nsrow);
+  AlignedVector cbuf(size_t(std::max<std::int64_t>(S.cmax, 1)));
+  std::vector<double> diag(S.max_nsrow);
   const int* ls = S.ls.data();
   for (int s = 0; s < ns; ++s) {
     const int k1 = S.super[s], k2 = S.super[s + 1], nscol = k2 - k1;

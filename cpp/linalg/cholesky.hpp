@@ -22,7 +22,12 @@
 #include <memory>
 #include <vector>
 
+#include <Eigen/StdVector>
+
 namespace pneuform {
+
+// A vector of doubles aligned for Eigen's vectorised kernels (EIGEN_MAX_ALIGN_BYTES).
+using AlignedVector = std::vector<double, Eigen::aligned_allocator<double>>;
 
 struct CholeskySymbolic {
   int n = 0;
@@ -73,7 +78,10 @@ class SparseCholesky {
 
  private:
   std::shared_ptr<const CholeskySymbolic> sym_;
-  std::vector<double> lx_;
+  // Aligned storage: the vectorised dense kernels then sum in the same order on every run
+  // (with malloc's 16-byte alignment their scalar head depends on the address: results
+  // differed in the last bit between runs).
+  AlignedVector lx_;
   bool ok_ = false;
 };
 
