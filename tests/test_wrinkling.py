@@ -348,6 +348,25 @@ def test_newton_converges_quadratically_with_a_wrinkled_region():
     assert res.stress[:, 1].min() >= 0.0
 
 
+def test_a_regularised_step_far_longer_than_the_model_skips_decades_of_mu():
+    # From the flat start the wrinkled square has no out-of-plane stiffness: at mu = 1e-4 the
+    # regularised step is 10-100x longer than the model (|d| ~ 1/mu), so the solver goes on at
+    # mu = 1e-2 without factorising at 1e-3, whose step would still be too long (a factorisation
+    # that fails, not positive definite, is recorded as -mu - 1).
+    V, T = grid(20)
+    rim = np.where((np.abs(V[:, 0]) > 0.4999) | (np.abs(V[:, 1]) > 0.4999))[0]
+    kw = dict(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=NU, thickness=H, pressure=20.0, wrinkling=True)
+    res = simulate_membrane(fixed_positions=V[rim] * [1.05, 0.98, 1.0], **kw)
+    assert res.converged
+    mu = res.info["mu_history"]
+    assert mu[0] < 0 and mu[1:3] == pytest.approx([1e-4, 1e-2], rel=1e-12)
+    assert res.info["factorizations"] == res.iterations + 2
+    # its plain SVK twin (y edges held): the regularised factors are not positive definite below
+    # 1e-2 (compression), so it climbs the decades one by one
+    held = simulate_membrane(fixed_positions=V[rim] * [1.05, 1.0, 1.0], **dict(kw, wrinkling=False))
+    assert held.converged and held.info["mu_history"][:4] == pytest.approx([-1.0, -1.0001, -1.001, 1e-2], rel=1e-12)
+
+
 def test_fully_slack_membrane_stays_at_rest():
     # the boundary pushed in on all sides: everything slack, the solver must not fail
     V, T = grid(6)

@@ -8,7 +8,10 @@
 // (plain Newton). When the factor is not positive definite (the flat, stress-free start has zero
 // out-of-plane stiffness; compression), the step is longer than the model, or the line search
 // fails, mu becomes max(10 mu, 1e-4); after a full step it shrinks tenfold and drops to 0 below
-// 1e-9, so the last iterations are (nearly) pure Newton and converge quadratically.
+// 1e-9, so the last iterations are (nearly) pure Newton and converge quadratically. A step longer
+// than the model by a factor f >= 10 at mu >= 1e-4 (where the regulariser carries the soft modes,
+// so |d| ~ 1/mu) skips the decades that would still be too long: mu x 10^ceil(log10 f) (at most
+// 1e3), the mu the tenfold steps would reach without their wasted factorisations.
 // Tension field (wrinkling): a wrinkled face has no stiffness against its lateral strain and a
 // slack face none at all, so the exact tangent is singular wherever the wrinkles are free to
 // form (the relaxed energy is flat along them). While any face is wrinkled or slack mu is kept at
@@ -219,15 +222,22 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
     const double rn2 = rf.norm();
     const double cap = std::max(size_, (x.reshaped(3, nv_).rowwise().maxCoeff() - x.reshaped(3, nv_).rowwise().minCoeff()).norm());
     bool accepted = false;
+    double grow = 10.0;  // the next mu increase
     for (int attempt = 0; attempt < 40 && !accepted; ++attempt) {
-      if (attempt > 0) mu = std::max(10.0 * mu, 1e-4);
+      if (attempt > 0) mu = std::max(grow * mu, 1e-4);
+      grow = 10.0;
       if (mu > 1e8) return false;
       if (!factorize(mu, sym, st)) continue;
       double t1 = now();
       d = -solve_free(rf, false);
       st.t_solve += now() - t1;
-      if (!d.allFinite() || d.lpNorm<Eigen::Infinity>() > cap) continue;
-      if (stagnant && d.lpNorm<Eigen::Infinity>() <= step_negligible * cap) {
+      if (!d.allFinite()) continue;
+      const double dmax = d.lpNorm<Eigen::Infinity>();
+      if (dmax > cap) {
+        if (mu >= 1e-4) grow = std::pow(10.0, std::min(3.0, std::max(1.0, std::ceil(std::log10(dmax / cap)))));
+        continue;
+      }
+      if (stagnant && dmax <= step_negligible * cap) {
         stagnant = false;  // estimate the floor once per iteration
         if (mu > 0.0 && !(wrinkling_ && nontaut > 0) && factorize(0.0, sym, st)) {  // near the solution: pure Newton
           double t3 = now();
