@@ -14,6 +14,7 @@ from compas_pneuform.fem.membrane import MembraneModel
 from compas_pneuform.materialise import MaterialiseProblem, initial_materialisation
 from compas_pneuform.materialise.catalogue import (CATALOGUE, group_cords, required_cord, rest_length_for_force)
 from compas_pneuform.materialise.hybrid import membrane_share, select_cables, size_cables
+from compas_pneuform.materialise.problem import CABLE_BAND, cable_force_partials
 from compas_pneuform.scene import FormworkScene
 from compas_pneuform.workflow.compute import fit_stage, run_pipeline
 from compas_pneuform.workflow.export import write_pipeline
@@ -167,6 +168,90 @@ def test_gradient_wrt_cable_rest_lengths(fitted):
         assert g[j] == pytest.approx(fd, rel=1e-6, abs=1e-6 * np.abs(g).max())
 
 
+def test_cable_force_partials_match_the_element_and_finite_differences():
+    # taut, in the smoothed band and slack: N against the C++ element, the partials against central differences
+    rng = np.random.default_rng(7)
+    x0 = rng.normal(size=(6, 3))
+    u = rng.normal(size=(6, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    l0 = rng.uniform(0.5, 2.0, size=6)
+    e = np.array([0.02, 0.004, 0.5 * CABLE_BAND, 0.9 * CABLE_BAND, -0.01, 0.1])  # Green-Lagrange strains
+    x1 = x0 + u * (l0 * np.sqrt(1.0 + 2.0 * e))[:, None]
+    EA = rng.uniform(1e5, 1e6, size=6)
+    N, dx1, dl0 = cable_force_partials(x0, x1, EA, l0)
+    V = np.vstack([x0, x1])
+    model = MembraneModel(rest_vertices=V, triangles=None, fixed=list(range(12)), E=1.0, nu=0.0,
+                          cables=[[i, 6 + i] for i in range(6)])
+    assert np.allclose(N, model.cable_forces(V, cable_EA=EA, cable_rest_length=l0), rtol=1e-12, atol=1e-9)
+    assert N[4] == 0.0 and np.all(dx1[4] == 0.0) and dl0[4] == 0.0
+    for j in range(6):
+        h = 1e-4 * CABLE_BAND * l0[j]
+        for k in range(3):
+            a, b = x1.copy(), x1.copy()
+            a[j, k] += h
+            b[j, k] -= h
+            fd = (cable_force_partials(x0, a, EA, l0)[0][j] - cable_force_partials(x0, b, EA, l0)[0][j]) / (2 * h)
+            assert dx1[j, k] == pytest.approx(fd, rel=1e-6, abs=1e-6 * EA[j])
+        a, b = l0.copy(), l0.copy()
+        a[j] += h
+        b[j] -= h
+        fd = (cable_force_partials(x0, x1, EA, a)[0][j] - cable_force_partials(x0, x1, EA, b)[0][j]) / (2 * h)
+        assert dl0[j] == pytest.approx(fd, rel=1e-6, abs=1e-6 * EA[j])
+
+
+def test_gradient_of_the_cable_force_term(fitted):
+    # the cable-force term's adjoint gradient w.r.t. rest lengths, thickness, strain and pressure against central
+    # differences; and the term's value against the forces of the FEM cables
+    fit, mat = fitted, {"E": 5.0e7, "nu": 0.38, "thickness": 1.0e-3}
+    rows, kind = select_cables(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces, fixed=fit.fixed,
+                               keys=fit.keys, E=mat["E"], thickness_max=1.2e-3, strain_max=0.25)
+    sel = size_cables(rows, kind, vertices=fit.vertices, edges=fit.edges, forces=fit.forces)
+    share = membrane_share(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces, rows=rows)
+    init = initial_materialisation(share, target_vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
+                                   fixed=fit.fixed, E=mat["E"], thickness=mat["thickness"],
+                                   network_vertices=fit.fitted_vertices)
+    kw = dict(target_vertices=fit.vertices, faces=fit.faces, fixed=fit.fixed, E=mat["E"], nu=mat["nu"],
+              thickness=mat["thickness"], area_load=fit.scene.area_load, cables=sel.edges, cable_EA=sel.EA,
+              cable_rest_length=sel.rest_lengths, tol=1e-12, wrinkling=True)
+    target = sel.forces.copy()
+    target[0] = 0.0  # a cable without a target force is not in the term
+    pb = MaterialiseProblem(cable_forces=target, cable_force_weight=2.0, **kw)
+    plain = MaterialiseProblem(**kw)
+    tau, c, p = init.relative_thickness, init.strain, fit.scene.pressure
+    ev = pb.evaluate(tau, c, p, norm=8.0)
+    ev0 = plain.evaluate(tau, c, p, norm=8.0, gradient=False)
+    N = ev.fem.cable_forces
+    n = int(pb.measured.sum())
+    expected = 2.0 * n / (len(N) - 1) * np.sum(((N[1:] - target[1:]) / target[1:]) ** 2)
+    assert ev.objective - ev0.objective == pytest.approx(expected, rel=1e-9)
+    assert expected > 1e-2 * ev0.objective  # the term is not negligible here, so the check below tests it
+    x, params = pb.state
+
+    def objective(tau=tau, c=c, p=p, l0=sel.rest_lengths):
+        pb.warm_start(x, params)
+        return pb.evaluate(tau, c, p, norm=8.0, gradient=False, cable_rest_length=l0).objective
+
+    for j in range(0, len(rows), 3):
+        h = 1e-6 * sel.rest_lengths[j]
+        a, b = sel.rest_lengths.copy(), sel.rest_lengths.copy()
+        a[j] += h
+        b[j] -= h
+        fd = (objective(l0=a) - objective(l0=b)) / (2 * h)
+        g = ev.grad_cable_rest_length
+        assert g[j] == pytest.approx(fd, rel=1e-5, abs=1e-6 * np.abs(g).max())
+    for i in range(0, len(tau), 7):
+        h = 1e-6
+        a, b = tau.copy(), tau.copy()
+        a[i] += h
+        b[i] -= h
+        fd = (objective(tau=a) - objective(tau=b)) / (2 * h)
+        assert ev.grad_thickness[i] == pytest.approx(fd, rel=1e-5, abs=1e-6 * np.abs(ev.grad_thickness).max())
+    h = 1e-6 * c
+    assert ev.grad_strain == pytest.approx((objective(c=c + h) - objective(c=c - h)) / (2 * h), rel=1e-5)
+    h = 1e-6 * p
+    assert ev.grad_pressure == pytest.approx((objective(p=p + h) - objective(p=p - h)) / (2 * h), rel=1e-5)
+
+
 # -- the pipeline on the cross vault ------------------------------------------------------------
 
 
@@ -174,9 +259,11 @@ def test_gradient_wrt_cable_rest_lengths(fitted):
 def cross_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("cross")
     start = time.perf_counter()
-    result = run_pipeline(cross_vault_scene(n=8))
+    messages = []
+    result = run_pipeline(cross_vault_scene(n=8), progress=lambda stage, message: messages.append(message))
     elapsed = time.perf_counter() - start
     report = write_pipeline(result, out)
+    result.messages = messages
     return result, report, out, elapsed
 
 
@@ -192,8 +279,8 @@ def test_cross_vault_cables_are_the_free_arches(cross_run):
         F / CATALOGUE[int(c)].working_load(2.5) for F, c in zip(grouped.cable_forces, result.grouped.cords)))
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14 acceptance not reached yet: the grouped stage stops at its iteration "
-                                       "limit (not converged) and the run takes longer than 3 minutes here")
+@pytest.mark.xfail(strict=True, reason="issue 14 acceptance not reached yet: the fit stops at its iteration limit "
+                                       "above its deviation_tol, and the per-face ladder at its own (not converged)")
 def test_cross_vault_on_four_corners_materialises(cross_run):
     result, report, out, elapsed = cross_run
     grouped = result.grouped.result
@@ -203,8 +290,10 @@ def test_cross_vault_on_four_corners_materialises(cross_run):
     assert elapsed < 180.0
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14 acceptance not reached yet: the optimised cable rest lengths leave "
-                                       "part of the boundary force to the membrane strip beside the cable")
+@pytest.mark.xfail(strict=True, reason="issue 14 acceptance not reached yet: the target is met at about 0.4 x the "
+                                       "scene's pressure with slack edge cables; held at their fitted forces "
+                                       "(cable_force_weight >= 0.1) the pressure rises to about 2 x and the target is "
+                                       "missed (1.5-2 % of the span)")
 def test_edge_cable_force_is_the_fitted_boundary_force(cross_run):
     result, report, out, elapsed = cross_run
     sel, grouped = result.materialise.cables, result.grouped.result
@@ -212,6 +301,19 @@ def test_edge_cable_force_is_the_fitted_boundary_force(cross_run):
     fitted = result.fit.forces[sel.edge_index[edge]]
     fem = grouped.cable_forces[edge]
     assert np.all(np.abs(fem / fitted - 1.0) <= 0.05)
+
+
+def test_slack_edge_cables_are_reported(cross_run):
+    # the warning names the free-edge cables below half their fitted force, exactly when there are any
+    result, report, out, elapsed = cross_run
+    sel, grouped = result.materialise.cables, result.grouped.result
+    edge = np.array([k == "edge" for k in sel.kind])
+    ratio = grouped.cable_forces[edge] / result.fit.forces[sel.edge_index[edge]]
+    warned = [m for m in result.messages if "free-edge cables carry less than half" in m]
+    assert len(warned) == int(np.any(ratio < 0.5))
+    if warned:
+        low, count = int(np.sum(ratio < 0.5)), int(edge.sum())
+        assert warned[0].startswith("warning: {} of {} free-edge cables".format(low, count))
 
 
 def test_cable_outputs(cross_run):

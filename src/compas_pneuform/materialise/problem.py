@@ -37,6 +37,20 @@ below (P = 2 is eq 18 exactly), with the same adjoint machinery: the adjoint rig
 ``2 (X_i - S_i) / h^2`` of eq 18 is weighted per vertex by ``s^(2/P - 1) v_i^(P-2)``, with
 ``v_i = d_i / max d`` and ``s`` the mean of ``v^P``.
 
+Cable forces
+------------
+A hybrid materialisation's cables are cut for the fitted forces of their edges (at the scene's
+pressure): with ``cable_force_weight`` w_c > 0 and the target force F_j of each cable the
+objective gains the weak term
+
+    w_c n mean_j ((N_j - F_j) / F_j)^2
+
+over the cables with F_j > 0 (n as in the data term, N_j the cable's axial force at the
+equilibrium, :func:`cable_force_partials`). It keeps the edge cables carrying the boundary force of
+the fit instead of leaving it to the membrane strip beside them (the optimiser could otherwise slacken
+the cables and lower the pressure). N_j depends on the two end positions of the cable (added to the
+adjoint right-hand side) and on its rest length (a direct term of ``grad_cable_rest_length``).
+
 Concrete load
 -------------
 The wet concrete is sprayed onto the membrane in the shape of the target: by default
@@ -61,7 +75,10 @@ from ..errors import ConvergenceError, InputError, PneuformError
 from ..fem.membrane import MembraneModel
 from .initial import scaled_rest
 
-__all__ = ["Evaluation", "MaterialiseProblem", "power_mean_squared", "principal_strains"]
+__all__ = ["Evaluation", "MaterialiseProblem", "cable_force_partials", "power_mean_squared", "principal_strains"]
+
+#: Green-Lagrange strain width of the smoothed slack/taut transition of the cable law (cpp/core/cable.hpp).
+CABLE_BAND = 1e-5
 
 
 class Evaluation(NamedTuple):
@@ -108,6 +125,49 @@ def principal_strains(rest_vertices, vertices, triangles):
     disc = np.sqrt(np.maximum(tr * tr / 4.0 - det, 0.0))
     lam2 = np.stack([tr / 2.0 + disc, tr / 2.0 - disc], axis=1)
     return np.sqrt(np.maximum(lam2, 0.0)) - 1.0
+
+
+def cable_force_partials(x0, x1, EA, l0):
+    """Axial force N (m,) of tension-only cables of the FEM law and its partial derivatives.
+
+    The law of :mod:`compas_pneuform.fem.membrane` (cpp/core/cable.hpp): with d = x1 - x0, l = |d|
+    and e = (l^2 - l0^2) / (2 l0^2), N = EA s(e) l / l0 with s(e) = e for e >= delta, 0 for e <= 0
+    and delta S(e / delta), S(t) = 6 t^3 - 8 t^4 + 3 t^5, in between (delta = :data:`CABLE_BAND`).
+
+    Parameters
+    ----------
+    x0, x1 : array_like (m, 3)
+        End positions of the cables (m).
+    EA : array_like (m,)
+        Axial stiffness (N).
+    l0 : array_like (m,)
+        Rest lengths (m).
+
+    Returns
+    -------
+    (ndarray (m,), ndarray (m, 3), ndarray (m,))
+        N (N), dN / dx1 (N/m; dN / dx0 is its negative) and dN / dl0 (N/m).
+
+    Examples
+    --------
+    >>> N, dx, dl = cable_force_partials([[0, 0, 0]], [[1.1, 0, 0]], [1.0e5], [1.0])
+    >>> bool(np.isclose(N[0], 1.0e5 * (1.21 - 1) / 2 * 1.1))
+    True
+    """
+    x0, x1 = np.atleast_2d(np.asarray(x0, float)), np.atleast_2d(np.asarray(x1, float))
+    EA, l0 = np.asarray(EA, float).ravel(), np.asarray(l0, float).ravel()
+    d = x1 - x0
+    l = np.linalg.norm(d, axis=1)
+    e = 0.5 * (l * l - l0 * l0) / (l0 * l0)
+    t = np.clip(e / CABLE_BAND, 0.0, 1.0)
+    band = (e > 0.0) & (e < CABLE_BAND)
+    s = np.where(e >= CABLE_BAND, e, np.where(band, CABLE_BAND * t**3 * (6.0 + t * (-8.0 + 3.0 * t)), 0.0))
+    ds = np.where(e >= CABLE_BAND, 1.0, np.where(band, t * t * (18.0 + t * (-32.0 + 15.0 * t)), 0.0))
+    N = EA * s * l / l0
+    safe = np.where(l > 0.0, l, 1.0)
+    dN_dx1 = (EA / l0)[:, None] * (ds * l / (l0 * l0) + s / safe)[:, None] * d
+    dN_dl0 = EA * l * (ds * (-(l * l) / l0**3) / l0 - s / (l0 * l0))
+    return N, dN_dx1, dN_dl0
 
 
 def power_mean_squared(u, P):
@@ -195,6 +255,11 @@ class MaterialiseProblem:
     taut_pretension : float
         Pretension s0 of the taut penalty (Pa): faces whose minor principal stress falls below it
         are penalised.
+    cable_forces : array_like (m,), optional
+        Target axial force of each cable (N; the fitted forces of their edges): the forces of the
+        cable-force term (see the module docstring). Cables with a target of 0 are not in it.
+    cable_force_weight : float
+        Weight w_c of the cable-force term (0: none; needs ``cable_forces``).
     """
 
     def __init__(
@@ -220,6 +285,8 @@ class MaterialiseProblem:
         wrinkling=False,
         taut_weight=0.0,
         taut_pretension=1.0e4,
+        cable_forces=None,
+        cable_force_weight=0.0,
     ):
         if objective not in ("surface", "vertex"):
             raise InputError(f"materialise: objective must be 'surface' or 'vertex', got {objective!r}")
@@ -280,6 +347,17 @@ class MaterialiseProblem:
             self.set_cable_EA(cable_EA)
             if cable_rest_length is not None:
                 self.cable_rest_length = self._cable_lengths(cable_rest_length)
+        self.cable_force_weight = float(cable_force_weight)
+        if not (np.isfinite(self.cable_force_weight) and self.cable_force_weight >= 0):
+            raise InputError(f"materialise: cable_force_weight must be >= 0, got {cable_force_weight!r}")
+        self.cable_targets = None
+        if cable_forces is not None:
+            a = np.asarray(cable_forces, dtype=float).ravel()
+            if a.shape != (len(self.cables),) or not np.all(np.isfinite(a) & (a >= 0)):
+                raise InputError(f"materialise: cable_forces must be {len(self.cables)} forces >= 0 (N)")
+            self.cable_targets = a
+        elif self.cable_force_weight > 0 and len(self.cables):
+            raise InputError("materialise: cable_force_weight needs the target forces cable_forces (N)")
         self.point_loads = None
         if self.area_load and concrete == "dead":
             X = self.target[self.tri.triangles]
@@ -442,6 +520,22 @@ class MaterialiseProblem:
 
     # -- objective ----------------------------------------------------------------------------
 
+    def _cable_force_term(self, X, l0):
+        """The cable-force term (see the module docstring) at state X with rest lengths l0: (value,
+        d / dx1 (m, 3) of each cable's second end (the first end takes its negative), d / dl0 (m,)),
+        or None without it."""
+        if not (self.cable_force_weight > 0 and len(self.cables)):
+            return None
+        F = self.cable_targets
+        on = F > 0
+        if not on.any():
+            return None
+        N, dN_dx1, dN_dl0 = cable_force_partials(X[self.cables[:, 0]], X[self.cables[:, 1]], self.cable_EA, l0)
+        u = np.where(on, (N - F) / np.where(on, F, 1.0), 0.0)
+        w = self.cable_force_weight * int(self.measured.sum()) / int(on.sum())
+        du = np.where(on, 2.0 * w * u / np.where(on, F, 1.0), 0.0)  # d value / d N
+        return w * float(u @ u), du[:, None] * dN_dx1, du * dN_dl0
+
     def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None, norm=2.0, cable_rest_length=None):
         """Objective of eq 18 and, with ``gradient``, its adjoint gradient.
 
@@ -491,10 +585,16 @@ class MaterialiseProblem:
         if self.taut_weight > 0.0:
             taut = self.model.taut_penalty(X, self.taut_pretension)
             f += self.taut_weight * int(self.measured.sum()) * taut["value"]
+        force_term = self._cable_force_term(X, l0)
+        if force_term is not None:
+            f += force_term[0]
         if not gradient:
             return Evaluation(f, None, None, None, X, d, res)
         rhs = np.zeros_like(X)
         rhs[: self.n][self.measured] = (2.0 / self.h**2) * wdata[:, None] * diff[self.measured]
+        if force_term is not None:
+            np.add.at(rhs, self.cables[:, 1], force_term[1])
+            np.add.at(rhs, self.cables[:, 0], -force_term[1])
         if taut is not None:
             wt = self.taut_weight * int(self.measured.sum())
             rhs += wt * taut["x"]
@@ -513,4 +613,6 @@ class MaterialiseProblem:
             if g_rest is not None:
                 g_rest = g_rest + wt * taut["rest_vertices"]
         g_cable = -np.asarray(sens["cable_rest_length"].T @ lam).ravel() if len(self.cables) else None
+        if force_term is not None:
+            g_cable = g_cable + force_term[2]
         return Evaluation(f, np.asarray(g_tau).ravel(), g_strain, g_p, X, d, res, g_rest, g_cable)

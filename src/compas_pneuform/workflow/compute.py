@@ -279,7 +279,8 @@ def materialise_stage(fit, settings, mat, say):
         membrane_density=scene.membrane_density, smoothing=settings.smoothing,
         rest_smoothing=settings.rest_smoothing, objective=settings.objective,
         **({} if cables is None else {"cables": cables.edges, "cable_EA": cables.EA,
-                                      "cable_rest_length": cables.rest_lengths}),
+                                      "cable_rest_length": cables.rest_lengths, "cable_forces": cables.forces,
+                                      "cable_force_weight": settings.cable_force_weight}),
         wrinkling=bool(mat["wrinkling"]),
         taut_weight=settings.taut_weight, taut_pretension=settings.taut_pretension,
     )
@@ -321,6 +322,19 @@ def materialise_stage(fit, settings, mat, say):
     return MaterialiseStage(problem=problem, init=init, initial_deviation=d0, sum_of_squares=opt_sq, result=opt,
                             norms=norms, bounds=bkw, time_s=time.perf_counter() - t0, repair=repair,
                             cables=cables, initial_field=initial_field)
+
+
+def slack_edge_cables(cables, result, ratio=0.5):
+    """(count below ``ratio``, count, min, max) of FEM force / fitted force over the free-edge cables
+    with a fitted force when some carry less than ``ratio`` of it at ``result``; otherwise None."""
+    if cables is None or result.cable_forces is None:
+        return None
+    edge = np.array([k == "edge" for k in cables.kind], dtype=bool) & (cables.forces > 0)
+    if not edge.any():
+        return None
+    r = np.asarray(result.cable_forces, dtype=float)[edge] / cables.forces[edge]
+    low = int(np.sum(r < ratio))
+    return (low, int(edge.sum()), float(r.min()), float(r.max())) if low else None
 
 
 def free_boundary(fit):
@@ -383,5 +397,11 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
         if peak > float(mat["strength"]):
             say(tag, "warning: {} membrane: largest principal stress {:.3g} MPa exceeds material.strength {:.3g} MPa "
                 "(utilisation {:.2f})".format(tag, peak / 1e6, float(mat["strength"]) / 1e6, peak / float(mat["strength"])))
+    slack = slack_edge_cables(mstage.cables, gstage.result)
+    if slack is not None:
+        say("grouped", "warning: {} of {} free-edge cables carry less than half their fitted force (FEM / fitted force "
+            "{:.2f} to {:.2f}) at {:.4g} Pa (scene: {:.4g} Pa): the membrane beside them carries the boundary force "
+            "(settings.materialise.cable_force_weight > 0 holds the cables at their fitted forces)".format(
+                *slack, gstage.result.pressure, scene.pressure))
     return PipelineResult(scene=scene, settings=ms, material=mat, fit=fit, materialise=mstage, grouped=gstage,
                           cables=cables, time_s=time.perf_counter() - start, fields=fields)

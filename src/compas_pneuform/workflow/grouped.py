@@ -23,8 +23,8 @@ __all__ = ["group_cables", "group_stage", "needs_ladder"]
 def group_cables(problem, opt, settings, bkw):
     """The cables of the per-face result ``opt`` in ``settings.cable_sizes`` standard cords.
 
-    Each cable needs the thinnest cord that carries its force at ``opt`` (at least its fitted
-    force) within the working load and working strain; the required sizes are grouped into
+    Each cable needs the thinnest cord that carries its force at ``opt`` within the working load
+    and working strain (a cable slack at ``opt`` needs the thinnest); the required sizes are grouped into
     ``cable_sizes`` cords (:func:`~compas_pneuform.materialise.catalogue.group_cords`). The
     problem's EA becomes the cords', and each rest length is re-cut so that the cable carries the
     same force at its current length (:func:`~compas_pneuform.materialise.catalogue.rest_length_for_force`):

@@ -121,7 +121,9 @@ class MaterialiseSettings(Settings):
     (each consecutive pair an edge that becomes a cable; ``[]`` none); ``cable_sizes`` the number
     of standard cord sizes of the grouped stage; ``cable_strain`` the working strain at which a
     cable's initial cord carries its fitted force; ``cable_safety_factor`` the working load of a
-    cord as its minimum breaking force / this factor (:mod:`compas_pneuform.materialise.catalogue`).
+    cord as its minimum breaking force / this factor (:mod:`compas_pneuform.materialise.catalogue`);
+    ``cable_force_weight`` the weight of the term that keeps each cable's force at its fitted force
+    (:mod:`compas_pneuform.materialise.problem`; 0: none).
     """
 
     section = "materialise"
@@ -155,6 +157,7 @@ class MaterialiseSettings(Settings):
     cable_sizes: int = 3
     cable_strain: float = 0.005
     cable_safety_factor: float = 2.5
+    cable_force_weight: float = 0.0
     taut_weight: float = 1000.0
     taut_pretension: float = 1.0e4
 
@@ -182,6 +185,9 @@ class MaterialiseSettings(Settings):
             raise SceneError("settings.materialise.rest: expected 'free' or 'scaled', got {!r}".format(self.rest))
         if self.method not in ("adjoint", "ga"):
             raise SceneError("settings.materialise.method: expected 'adjoint' or 'ga', got {!r}".format(self.method))
+        if not self.cable_force_weight >= 0:
+            raise SceneError("settings.materialise.cable_force_weight: expected >= 0, got {!r}".format(
+                self.cable_force_weight))
         if self.taut_weight < 0:
             raise SceneError("settings.materialise.taut_weight: expected >= 0, got {!r}".format(self.taut_weight))
         if self.taut_pretension < 0:
