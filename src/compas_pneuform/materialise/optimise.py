@@ -11,7 +11,7 @@ import scipy.sparse as sp
 from ..errors import InputError, PneuformError
 from .parameters import ParameterVector
 
-__all__ = ["MaterialiseResult", "optimise", "optimise_grouped"]
+__all__ = ["MaterialiseResult", "objective_change", "optimise", "optimise_grouped"]
 
 
 class MaterialiseResult(NamedTuple):
@@ -62,6 +62,10 @@ class MaterialiseResult(NamedTuple):
         Axial force of each cable at the equilibrium (N).
     cable_strain : ndarray (m,) or None
         Engineering strain (l - l0) / l0 of each cable at the equilibrium.
+    criterion : str or None
+        The stopping criterion that was met (see :func:`optimise`): ``"deviation"``,
+        ``"objective_change"``, ``"lbfgsb"`` or ``"population"`` (GA); None when not converged
+        (e.g. stopped at the iteration limit).
     """
 
     r: float
@@ -88,10 +92,26 @@ class MaterialiseResult(NamedTuple):
     cable_EA: np.ndarray = None
     cable_forces: np.ndarray = None
     cable_strain: np.ndarray = None
+    criterion: str = None
+
+
+#: Message prefix of a stage stopped by the objective-change criterion (see :func:`objective_change`).
+CHANGE_MESSAGE = "objective fell by {:.3g} % over the last {} iterations (<= {:.3g} %)"
+
+
+def objective_change(history, window):
+    """Relative decrease ``(f[-1 - window] - f[-1]) / |f[-1]|`` of the best objective over the last
+    ``window`` iterations of ``history`` (best objective after each iteration), or None while the
+    history is shorter than ``window + 1``."""
+    window = int(window)
+    if window < 1 or len(history) < window + 1:
+        return None
+    a, b = float(history[-1 - window]), float(history[-1])
+    return (a - b) / max(abs(b), 1e-300)
 
 
 def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0, history, method, message,
-            labels=None, groups=None, x0=None, norm=2.0, cable_rest_length=None):
+            labels=None, groups=None, x0=None, norm=2.0, cable_rest_length=None, criterion=None):
     ev = problem.evaluate(tau, c, p, offset=offset, gradient=False, x0=x0, norm=norm, cable_rest_length=cable_rest_length)
     hybrid = len(problem.cables) > 0
     l0 = problem.state[1][4] if hybrid else None
@@ -122,12 +142,14 @@ def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0,
         cable_EA=None if not hybrid else problem.cable_EA.copy(),
         cable_forces=None if not hybrid else np.asarray(ev.fem.cable_forces, dtype=float).copy(),
         cable_strain=None if not hybrid else np.asarray(ev.fem.cable_strain, dtype=float).copy(),
+        criterion=criterion if converged else None,
     )
 
 
 def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
             maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0,
-            rest_bound=3.0, norm=2.0, rest_limit=None, cable_rest0=None, cable_strain=None, cable_bounds=(-1.0, 4.0)):
+            rest_bound=3.0, norm=2.0, rest_limit=None, cable_rest0=None, cable_strain=None, cable_bounds=(-1.0, 4.0),
+            change_tol=0.0, change_window=10):
     t_start = time.perf_counter()
     if cable_rest0 is None and len(problem.cables):
         cable_rest0 = problem.cable_rest_length
@@ -153,11 +175,19 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         bnds += [tuple(map(float, cable_bounds))] * len(fun.cable_ref)
     z0 = np.concatenate(z0)
 
+    stop = {"criterion": None, "message": None}
+
     def cb(intermediate_result):
         fun.history.append(fun.best[0])
         if callback is not None:
             callback(len(fun.history), fun.best[0])
         if fun.best_dev <= deviation_tol:
+            stop.update(criterion="deviation", message="max deviation {:.3g} m <= deviation_tol".format(fun.best_dev))
+            raise StopIteration
+        change = objective_change(fun.history, change_window) if change_tol > 0 else None
+        if change is not None and change <= change_tol:
+            stop.update(criterion="objective_change",
+                        message=CHANGE_MESSAGE.format(100.0 * max(change, 0.0), int(change_window), 100.0 * change_tol))
             raise StopIteration
 
     # L-BFGS-B can stall where the FEM has no equilibrium along a line search; then it is restarted
@@ -170,18 +200,20 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
             options={"maxiter": max(remaining, 1), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
         )
         remaining -= max(int(opt.nit), 1)
-        if fun.best_dev <= deviation_tol or remaining <= 0 or opt.status == 1 or fun.best[1] is None:
+        if stop["criterion"] is not None or remaining <= 0 or opt.status == 1 or fun.best[1] is None:
             break
         if not fun.best[0] < (1.0 - 1e-3) * before:
             break
         start = fun.best[1]
     z = fun.best[1] if fun.best[1] is not None else opt.x
     tau, c, p, offset = fun.split(z)
-    reached = fun.best_dev <= deviation_tol
+    if stop["criterion"] is None and fun.best_dev <= deviation_tol:  # reached in the last line search
+        stop.update(criterion="deviation", message="max deviation {:.3g} m <= deviation_tol".format(fun.best_dev))
+    criterion = stop["criterion"] or ("lbfgsb" if opt.success else None)
     return _result(
-        problem, tau, c, p, offset=offset, converged=bool(opt.success or reached), iterations=len(fun.history),
-        nfev=fun.nfev, t0=t_start, history=fun.history, method=method,
-        message="max deviation {:.3g} m <= deviation_tol".format(fun.best_dev) if reached else opt.message,
+        problem, tau, c, p, offset=offset, converged=criterion is not None, iterations=len(fun.history),
+        nfev=fun.nfev, t0=t_start, history=fun.history, method=method, criterion=criterion,
+        message=stop["message"] or opt.message,
         labels=labels,
         groups=None if labels is None else np.asarray(z[: M.shape[1]], float), x0=fun.best_x, norm=norm,
         cable_rest_length=fun.cable_rest_length(z),
@@ -239,7 +271,8 @@ def _ga(problem, tau0, strain0, pressure0, *, bounds, fix_pressure, maxiter, tol
     z = state["best"][1] if state["best"][1] is not None else opt.x
     tau, c, p = split(z)
     return _result(problem, tau, c, p, converged=opt.success, iterations=opt.nit, nfev=state["nfev"],
-                   t0=t_start, history=history, method="ga", message=opt.message, x0=state["x"])
+                   t0=t_start, history=history, method="ga", message=opt.message, x0=state["x"],
+                   criterion="population")
 
 
 def optimise(
@@ -267,6 +300,8 @@ def optimise(
     cable_rest0=None,
     cable_strain=None,
     cable_bounds=(-1.0, 4.0),
+    change_tol=0.0,
+    change_window=10,
 ):
     """Optimise the relative thickness per face, the rest scale r and the pressure p (eq 18).
 
@@ -325,10 +360,21 @@ def optimise(
         Working strain of each cable at the start (fitted force / EA), the scale of its variable.
     cable_bounds : (float, float)
         Bounds of the scaled cable variables: l0 = l_ref (1 - cable_strain z), z within these.
+    change_tol : float
+        Adjoint only: stop (converged, ``criterion="objective_change"``) once the best objective
+        fell by at most this fraction of its value over the last ``change_window`` iterations
+        (:func:`objective_change`); 0 (default) leaves only L-BFGS-B's own tests.
+    change_window : int
+        Iterations of the window of ``change_tol``.
 
     Returns
     -------
     MaterialiseResult
+        ``converged`` is True only when a stopping criterion was met, and ``criterion`` names it:
+        ``"deviation"`` (max deviation at most ``deviation_tol``), ``"objective_change"`` (above),
+        ``"lbfgsb"`` (L-BFGS-B's relative reduction ``tol`` or projected gradient 1e-8 of the
+        objective scaled to 1 at the start) or ``"population"`` (GA). A stop at ``maxiter`` or a
+        failed line search is not converged (``criterion`` None).
     """
     tau0 = np.asarray(thickness0, dtype=float).ravel()
     if len(tau0) != len(problem.faces):
@@ -340,7 +386,8 @@ def optimise(
                        tol=tol, callback=callback, method="adjoint-free-rest" if free_rest else "adjoint",
                        free_rest=free_rest, deviation_tol=deviation_tol, rest_bound=rest_bound, norm=norm,
                        rest_limit=rest_limit,
-                       offset0=offset0, cable_rest0=cable_rest0, cable_strain=cable_strain, cable_bounds=cable_bounds)
+                       offset0=offset0, cable_rest0=cable_rest0, cable_strain=cable_strain, cable_bounds=cable_bounds,
+                       change_tol=float(change_tol), change_window=int(change_window))
     if method == "ga":
         return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
                    fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,
@@ -371,6 +418,8 @@ def optimise_grouped(
     cable_rest0=None,
     cable_strain=None,
     cable_bounds=(-1.0, 4.0),
+    change_tol=0.0,
+    change_window=10,
 ):
     """Re-optimise k group thicknesses, r and p with the face-to-group assignment fixed.
 
@@ -386,7 +435,8 @@ def optimise_grouped(
     group_thickness0 : array_like (k,)
         Start relative thickness of each group.
     strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest,
-    rest_bound, rest_limit, deviation_tol, norm, callback, cable_rest0, cable_strain, cable_bounds
+    rest_bound, rest_limit, deviation_tol, norm, callback, cable_rest0, cable_strain, cable_bounds, change_tol,
+    change_window
         As in :func:`optimise`.
     offset0 : array_like (N, 3), optional
         Start rest offset (m) with ``free_rest`` (e.g. the ungrouped result's ``rest_offset``).
@@ -409,4 +459,5 @@ def optimise_grouped(
                    tol=tol, callback=callback, method="adjoint-grouped" + ("-free-rest" if free_rest else ""),
                    labels=labels, free_rest=free_rest, offset0=offset0, deviation_tol=deviation_tol,
                    rest_bound=rest_bound, norm=norm, rest_limit=rest_limit, cable_rest0=cable_rest0,
-                   cable_strain=cable_strain, cable_bounds=cable_bounds)
+                   cable_strain=cable_strain, cable_bounds=cable_bounds, change_tol=float(change_tol),
+                   change_window=int(change_window))

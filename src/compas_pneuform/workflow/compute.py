@@ -291,7 +291,8 @@ def materialise_stage(fit, settings, mat, say):
            # one bound of the rest offsets (m) for every stage, from the initial strain
            "rest_limit": float(settings.rest_bound) * init.strain * problem.h,
            "pressure_bounds": pressure_bounds if scene.pressure else None,
-           "bounds": bounds, "optimise_pressure": settings.optimise_pressure, "tol": settings.tol}
+           "bounds": bounds, "optimise_pressure": settings.optimise_pressure, "tol": settings.tol,
+           "change_tol": float(settings.change_tol), "change_window": int(settings.change_window)}
     if cables is not None:  # the scale of each cable's rest-length variable: its working strain at the start
         bkw["cable_strain"] = np.maximum(cables.forces / cables.EA, 1e-4)
     say.begin("initial")

@@ -85,10 +85,14 @@ def needs_ladder(direct, per_face):
     """Whether the grouped stage climbs the ladder of exponents from P = 2 after the direct stage at P.
 
     The direct stage starts from the per-face optimum, which the per-face ladder has already
-    carried to P; climbing again from P = 2 only pays when the direct stage found no equilibrium
-    or ended above the per-face optimum's max deviation (a grouped design that reaches the
-    per-face optimum is as good as the material grouping allows from that start)."""
-    return direct is None or not direct.max_deviation <= per_face.max_deviation
+    carried to P; climbing again from P = 2 only pays when the direct stage found no equilibrium,
+    or stopped without meeting its stopping criterion (``converged`` false) and above the per-face
+    optimum's max deviation. A converged direct stage is kept: grouping removes variables, so its
+    max deviation is in general above the per-face optimum's, and the ladder from P = 2 (four
+    stages) did not beat it on the bundled creased vault."""
+    if direct is None:
+        return True
+    return not bool(getattr(direct, "converged", False)) and not direct.max_deviation <= per_face.max_deviation
 
 
 def group_stage(mstage, k, settings, say):
@@ -101,8 +105,8 @@ def group_stage(mstage, k, settings, say):
     thickness (within 0.01 t0; ``split_collapsed``) they are merged, the most heterogeneous other
     group is split in two (:func:`compas_pneuform.materialise.split_collapsed`) and the grouped
     stage repeated at P; the new assignment is kept only if its objective is lower. The ladder
-    runs only when the direct stage failed or ended above the per-face optimum's max deviation
-    (:func:`needs_ladder`).
+    runs only when the direct stage failed, or did not converge and ended above the per-face
+    optimum's max deviation (:func:`needs_ladder`).
     """
     t0 = time.perf_counter()
     problem, opt = mstage.problem, mstage.result

@@ -1,7 +1,8 @@
 """Reports of the stages: plain JSON (SI units: m, N, Pa; ratios relative to the span; the lengths
 go into the scene's ``units`` in :mod:`~compas_pneuform.workflow.units`, which adds ``"units"``).
 
-Every stage says ``converged`` (its solver met its tolerance), ``met`` (its max deviation is within
+Every stage says ``converged`` (its solver met its stopping criterion, named in ``criterion``; see
+:func:`~compas_pneuform.materialise.optimise`), ``met`` (its max deviation is within
 ``settings.materialise.target_ratio`` of the span, default 0.005) and, in ``message``, why it
 stopped in words (e.g. ``"not converged: iteration limit (100)"``).
 
@@ -226,6 +227,7 @@ def fem_section(res, span, target):
         "rest": "free" if res.rest_offset is not None else "scaled",
         "rest_offset_max": float(np.linalg.norm(res.rest_offset, axis=1).max()) if res.rest_offset is not None else 0.0,
         "message": stage_message(res.converged, res.message, res.iterations),
+        "criterion": res.criterion,
         "optimiser_message": str(res.message),
         "time_s": res.time_s,
     }
@@ -317,6 +319,7 @@ def pipeline_report(result, files=None):
     materialise.update({"time_s": m.time_s, "norm_stages": m.norms,
                         "sum_of_squares": {"max_deviation": sq.max_deviation, "max_deviation_ratio": ratio(sq.max_deviation, span),
                                            "iterations": sq.iterations, "converged": bool(sq.converged),
+                                           "criterion": sq.criterion,
                                            "time_s": sq.time_s}})
     pressure = result.scene.pressure
     initial = {"r": init.r, "strain": init.strain, "pressure": pressure,

@@ -114,6 +114,12 @@ class MaterialiseSettings(Settings):
     target (reports' ``met``); ``taut_weight`` the weight of the taut penalty and ``taut_pretension``
     (Pa) its pretension (see :mod:`compas_pneuform.materialise.problem`).
 
+    Stopping criterion of the L-BFGS-B stages (besides ``deviation_tol`` and L-BFGS-B's own
+    ``tol``): a stage is converged once its best objective fell by at most ``change_tol`` of its
+    value over the last ``change_window`` iterations (0 switches the test off). A stage that
+    reaches its iteration limit (``maxiter``, ``norm_maxiter``, ``grouped_maxiter``) first is not
+    converged (docs/materialise.md, "Stopping criterion").
+
     Hybrid materialisation (membrane + cables, :mod:`compas_pneuform.materialise.hybrid`):
     ``edge_cables`` (true: every free boundary edge is a cable) and ``crease_cables`` (true: every
     edge whose fitted force exceeds what the thickest membrane carries over its tributary width at
@@ -133,9 +139,9 @@ class MaterialiseSettings(Settings):
     rest_bound: float = 3.0
     method: str = "adjoint"
     maxiter: int = 300
-    grouped_maxiter: int = 100
+    grouped_maxiter: int = 300
     norm: float = 16.0
-    norm_maxiter: int = 100
+    norm_maxiter: int = 300
     popsize: int = 10
     split_collapsed: bool = True
     norm_continuation: bool = True
@@ -157,6 +163,8 @@ class MaterialiseSettings(Settings):
     cable_safety_factor: float = 2.5
     taut_weight: float = 1000.0
     taut_pretension: float = 1.0e4
+    change_tol: float = 1e-3
+    change_window: int = 10
 
     def validate(self):
         if not self.target_ratio > 0:
@@ -184,5 +192,11 @@ class MaterialiseSettings(Settings):
             raise SceneError("settings.materialise.method: expected 'adjoint' or 'ga', got {!r}".format(self.method))
         if self.taut_weight < 0:
             raise SceneError("settings.materialise.taut_weight: expected >= 0, got {!r}".format(self.taut_weight))
+        if not 0 <= self.change_tol < 1:
+            raise SceneError("settings.materialise.change_tol: expected a fraction in [0, 1), got {!r}".format(
+                self.change_tol))
+        if self.change_window < 1:
+            raise SceneError("settings.materialise.change_window: expected at least 1 iteration, got {}".format(
+                self.change_window))
         if self.taut_pretension < 0:
             raise SceneError("settings.materialise.taut_pretension: expected >= 0 Pa, got {!r}".format(self.taut_pretension))

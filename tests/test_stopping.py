@@ -1,0 +1,94 @@
+"""Stopping criteria of the materialisation stages: ``converged`` means a criterion was met, never
+the iteration limit."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+from compas_pneuform import materialise as mt
+from compas_pneuform.errors import SceneError
+from compas_pneuform.materialise.optimise import objective_change
+from compas_pneuform.scene import FormworkScene
+from compas_pneuform.workflow.grouped import needs_ladder
+from compas_pneuform.workflow.report import stage_message
+from compas_pneuform.workflow.settings import MaterialiseSettings
+
+from test_materialise import pillow, spherical_cap
+
+
+def test_objective_change_is_the_relative_decrease_over_the_window():
+    h = [10.0, 8.0, 5.0, 4.0, 3.9]
+    assert objective_change(h, 1) == pytest.approx(0.1 / 3.9)
+    assert objective_change(h, 3) == pytest.approx((8.0 - 3.9) / 3.9)
+    assert objective_change(h, 4) == pytest.approx((10.0 - 3.9) / 3.9)
+    assert objective_change(h, 5) is None  # fewer than window + 1 iterations
+    assert objective_change([], 1) is None
+
+
+def sphere(n=6):
+    from scipy.optimize import brentq
+
+    R, E, nu, t, p = 5.0, 5e7, 0.38, 2e-3, 800.0
+    lam = brentq(lambda l: E * t * (l - 1 / l) / ((1 - nu) * R / l) - p, 1.0 + 1e-9, 2.0)
+    V, F, B = spherical_cap(R=R, n=n)
+    pb = mt.MaterialiseProblem(target_vertices=V, faces=F, fixed=B, E=E, nu=nu, thickness=t, smoothing=0.0,
+                               objective="vertex", tol=1e-12)
+    return pb, lam, p
+
+
+def test_objective_change_stops_at_the_optimum_of_a_pressurised_sphere():
+    """Only the rest strain c is free (thickness pinned by its bounds, pressure fixed): the optimum
+    c* of the 1-D objective is found independently by bounded scalar minimisation, and it lies
+    within the discretisation error of the analytic 1 / lambda - 1 (see test_materialise)."""
+    pb, lam, p = sphere()
+    F = len(pb.faces)
+
+    def f(c):
+        return pb.evaluate(np.ones(F), c, p, gradient=False).objective
+
+    ref = scipy.optimize.minimize_scalar(f, bounds=(0.5 * (lam - 1), 2.0 * (lam - 1)), method="bounded",
+                                         options={"xatol": 1e-12 * (lam - 1)})
+    assert abs(ref.x / (lam - 1) - 1) < 0.1  # the discrete optimum is near the analytic one
+    res = mt.optimise_grouped(pb, np.zeros(F, dtype=int), group_thickness0=[1.0], strain0=0.5 * (lam - 1),
+                              pressure0=p, bounds=(1.0 - 1e-12, 1.0), optimise_pressure=False, maxiter=100,
+                              tol=1e-15, change_tol=1e-2, change_window=1)
+    assert res.converged and res.criterion == "objective_change", res.message
+    assert res.message.startswith("objective fell by")
+    assert objective_change(res.history, 1) <= 1e-2  # the criterion, recomputed from the history
+    assert objective_change(res.history[:-1], 1) > 1e-2  # ... and not met one iteration earlier
+    assert res.strain == pytest.approx(ref.x, rel=1e-4)
+    assert res.objective <= ref.fun * (1 + 1e-6)
+
+
+def test_a_stage_stopped_at_its_iteration_limit_is_not_converged():
+    V, F, E, B = pillow()
+    pb = mt.MaterialiseProblem(target_vertices=V, faces=F, fixed=B, E=5e7, nu=0.38, thickness=2e-3, area_load=313.92)
+    init = mt.initial_materialisation(np.full(len(E), 1000.0), target_vertices=V, faces=F, edges=E, fixed=B, E=5e7,
+                                      thickness=2e-3)
+    res = mt.optimise(pb, thickness0=init.relative_thickness, strain0=init.strain, pressure0=800.0, maxiter=3,
+                      change_tol=1e-12, change_window=1)
+    assert res.iterations == 3
+    assert not res.converged and res.criterion is None
+    assert objective_change(res.history, 1) > 1e-12  # the criterion was indeed not met
+    assert stage_message(res.converged, res.message, res.iterations) == "not converged: iteration limit (3)"
+
+
+def test_the_grouped_ladder_runs_only_after_a_direct_stage_that_did_not_converge():
+    def result(d, converged):
+        return SimpleNamespace(max_deviation=d, converged=converged)
+
+    per_face = result(0.04, True)
+    assert not needs_ladder(result(0.05, True), per_face)  # converged: kept, even above the per-face optimum
+    assert needs_ladder(result(0.05, False), per_face)
+    assert not needs_ladder(result(0.03, False), per_face)
+    assert needs_ladder(None, per_face)
+
+
+@pytest.mark.parametrize("key, value", [("change_tol", -1e-3), ("change_tol", 1.0),
+                                        ("change_window", 0)])
+def test_bad_stopping_settings_are_named(key, value):
+    scene = FormworkScene()
+    with pytest.raises(SceneError, match="settings.materialise." + key):
+        MaterialiseSettings.from_scene(scene, {key: value})
