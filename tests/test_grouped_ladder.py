@@ -24,3 +24,15 @@ def test_direct_result_at_or_below_the_per_face_optimum_skips_the_ladder():
 
 def test_nan_deviation_climbs_the_ladder():
     assert needs_ladder(result(float("nan")), result(0.04))
+
+
+def converged(max_deviation):
+    return SimpleNamespace(max_deviation=max_deviation, converged=True)
+
+
+def test_converged_direct_result_skips_the_ladder_unless_it_misses_the_target_the_per_face_optimum_meets():
+    assert not needs_ladder(converged(0.05), result(0.04))  # converged, no target given
+    assert not needs_ladder(converged(0.05), result(0.04), target=0.06)  # converged and within the target
+    assert needs_ladder(converged(0.07), result(0.04), target=0.06)  # misses what the per-face design met
+    assert not needs_ladder(converged(0.08), result(0.07), target=0.06)  # the per-face design misses it too
+    assert not needs_ladder(converged(0.03), result(0.04), target=0.02)  # not above the per-face optimum

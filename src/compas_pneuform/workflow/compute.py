@@ -380,7 +380,7 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
         mstage = materialise_stage(fit, ms, mat, say)
         stage = "group"
         say.begin("group")
-        gstage = group_stage(mstage, int(scene.materials), ms, say)
+        gstage = group_stage(mstage, int(scene.materials), ms, say, target=float(ms.target_ratio) * fit.span)
     except StageFailure as e:
         e.partial["fit"] = fit
         raise

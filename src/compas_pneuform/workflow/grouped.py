@@ -81,21 +81,25 @@ def grouped_optimisation(problem, labels, g0, strain0, pressure0, offset0, *, fr
     return free if free is not None and free.max_deviation <= best.max_deviation else best
 
 
-def needs_ladder(direct, per_face):
+def needs_ladder(direct, per_face, target=None):
     """Whether the grouped stage climbs the ladder of exponents from P = 2 after the direct stage at P.
 
     The direct stage starts from the per-face optimum, which the per-face ladder has already
     carried to P; climbing again from P = 2 only pays when the direct stage found no equilibrium,
-    or stopped without meeting its stopping criterion (``converged`` false) and above the per-face
-    optimum's max deviation. A converged direct stage is kept: grouping removes variables, so its
-    max deviation is in general above the per-face optimum's, and the ladder from P = 2 (four
-    stages) did not beat it on the bundled creased vault."""
+    when it stopped without meeting its stopping criterion (``converged`` false) above the per-face
+    optimum's max deviation, or when it misses the target (max deviation above ``target``, m) that
+    the per-face optimum meets. Otherwise a converged direct stage is kept: grouping removes
+    variables, so its max deviation is in general above the per-face optimum's, and the ladder from
+    P = 2 (four stages) did not beat it on the bundled creased vault."""
     if direct is None:
         return True
-    return not bool(getattr(direct, "converged", False)) and not direct.max_deviation <= per_face.max_deviation
+    above = not direct.max_deviation <= per_face.max_deviation
+    if target is not None and above and per_face.max_deviation <= target and not direct.max_deviation <= target:
+        return True
+    return not bool(getattr(direct, "converged", False)) and above
 
 
-def group_stage(mstage, k, settings, say):
+def group_stage(mstage, k, settings, say, target=None):
     """Group the per-face optimum of ``mstage`` into ``k`` materials and re-optimise.
 
     The exact 1-D k-partition of the per-face thickness, then the k group thicknesses, r and p
@@ -105,8 +109,9 @@ def group_stage(mstage, k, settings, say):
     thickness (within 0.01 t0; ``split_collapsed``) they are merged, the most heterogeneous other
     group is split in two (:func:`compas_pneuform.materialise.split_collapsed`) and the grouped
     stage repeated at P; the new assignment is kept only if its objective is lower. The ladder
-    runs only when the direct stage failed, or did not converge and ended above the per-face
-    optimum's max deviation (:func:`needs_ladder`).
+    runs only when the direct stage failed, did not converge and ended above the per-face
+    optimum's max deviation, or misses the ``target`` max deviation (m) that the per-face optimum
+    meets (:func:`needs_ladder`).
     """
     t0 = time.perf_counter()
     problem, opt = mstage.problem, mstage.result
@@ -141,7 +146,7 @@ def group_stage(mstage, k, settings, say):
         if len(steps) == 1:
             raise
         grp, norms = None, []
-    if len(steps) > 1 and needs_ladder(grp, opt):  # the ladder from P = 2 as well: the better of the two
+    if len(steps) > 1 and needs_ladder(grp, opt, target):  # the ladder from P = 2 as well: the better of the two
         try:
             climbed, kept = ladder(steps, grouped, None, say, name + " ladder")
         except PneuformError:
