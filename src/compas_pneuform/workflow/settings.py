@@ -118,7 +118,7 @@ class MaterialiseSettings(Settings):
     ``tol``): a stage is converged once its best objective fell by at most ``change_tol`` of its
     value over the last ``change_window`` iterations (0 switches the test off). A stage that
     reaches its iteration limit (``maxiter``, ``norm_maxiter``, ``grouped_maxiter``) first is not
-    converged (docs/materialise.md, "Stopping criterion").
+    converged (docs/method.md, "Stopping criterion").
 
     Hybrid materialisation (membrane + cables, :mod:`compas_pneuform.materialise.hybrid`):
     ``edge_cables`` (true: every free boundary edge is a cable) and ``crease_cables`` (true: every
