@@ -349,8 +349,9 @@ class FDMData:
             while True:
                 xt = x.copy()
                 xt[self.free] += alpha * dx
-                Rt, Pt = self._free_residual(xt, p, w, point_loads)
-                rt = np.linalg.norm(Rt)
+                with np.errstate(over="ignore", invalid="ignore"):  # a trial point far out is rejected below
+                    Rt, Pt = self._free_residual(xt, p, w, point_loads)
+                    rt = np.linalg.norm(Rt)
                 if np.isfinite(rt) and rt <= (1.0 - 1e-4 * alpha) * rn:
                     break
                 alpha *= 0.5
