@@ -138,16 +138,23 @@ def fitted():
     return fit_stage(cross_vault_scene(n=4))
 
 
-def test_gradient_wrt_cable_rest_lengths(fitted):
-    fit, mat = fitted, {"E": 5.0e7, "nu": 0.38, "thickness": 1.0e-3}
+def hybrid_start(fit):
+    """The issue's membrane, the cables the default rules select on ``fit``, and the initial design."""
+    mat = {"E": 5.0e7, "nu": 0.38, "thickness": 1.0e-3}
     rows, kind = select_cables(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces, fixed=fit.fixed,
                                keys=fit.keys, E=mat["E"], thickness_max=1.2e-3, strain_max=0.25)
-    assert kind.count("edge") == 16  # the four free arches
     sel = size_cables(rows, kind, vertices=fit.vertices, edges=fit.edges, forces=fit.forces)
     share = membrane_share(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces, rows=rows)
     init = initial_materialisation(share, target_vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
                                    fixed=fit.fixed, E=mat["E"], thickness=mat["thickness"],
                                    network_vertices=fit.fitted_vertices)
+    return mat, rows, kind, sel, init
+
+
+def test_gradient_wrt_cable_rest_lengths(fitted):
+    fit = fitted
+    mat, rows, kind, sel, init = hybrid_start(fit)
+    assert kind.count("edge") == 16  # the four free arches
     pb = MaterialiseProblem(target_vertices=fit.vertices, faces=fit.faces, fixed=fit.fixed, E=mat["E"], nu=mat["nu"],
                             thickness=mat["thickness"], area_load=fit.scene.area_load, cables=sel.edges, cable_EA=sel.EA,
                             cable_rest_length=sel.rest_lengths, tol=1e-12)
@@ -202,14 +209,8 @@ def test_cable_force_partials_match_the_element_and_finite_differences():
 def test_gradient_of_the_cable_force_term(fitted):
     # the cable-force term's adjoint gradient w.r.t. rest lengths, thickness, strain and pressure against central
     # differences; and the term's value against the forces of the FEM cables
-    fit, mat = fitted, {"E": 5.0e7, "nu": 0.38, "thickness": 1.0e-3}
-    rows, kind = select_cables(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces, fixed=fit.fixed,
-                               keys=fit.keys, E=mat["E"], thickness_max=1.2e-3, strain_max=0.25)
-    sel = size_cables(rows, kind, vertices=fit.vertices, edges=fit.edges, forces=fit.forces)
-    share = membrane_share(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces, rows=rows)
-    init = initial_materialisation(share, target_vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
-                                   fixed=fit.fixed, E=mat["E"], thickness=mat["thickness"],
-                                   network_vertices=fit.fitted_vertices)
+    fit = fitted
+    mat, rows, kind, sel, init = hybrid_start(fit)
     kw = dict(target_vertices=fit.vertices, faces=fit.faces, fixed=fit.fixed, E=mat["E"], nu=mat["nu"],
               thickness=mat["thickness"], area_load=fit.scene.area_load, cables=sel.edges, cable_EA=sel.EA,
               cable_rest_length=sel.rest_lengths, tol=1e-12, wrinkling=True)
