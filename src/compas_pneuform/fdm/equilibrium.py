@@ -289,8 +289,9 @@ class FDMData:
                 continue
             if not continuation:
                 # residual (N) of the last accepted state under the load that failed
-                rfail = float(np.abs(self._free_residual(state.x, target * pressure, target * area_load,
-                                                         point_loads)[0]).max())
+                with np.errstate(over="ignore", invalid="ignore"):  # may be inf far out: said so in the message
+                    rfail = float(np.abs(self._free_residual(state.x, target * pressure, target * area_load,
+                                                             point_loads)[0]).max())
                 raise ConvergenceError(
                     f"Newton did not converge for pressure {pressure:g} Pa / area load {area_load:g} N/m^2 "
                     f"(residual {rfail:.3g} N; try continuation=True)", iterations=iterations, residual=rfail)
@@ -321,8 +322,9 @@ class FDMData:
         """
         p, w = lam * pressure, lam * area_load
         x = state.x.copy()
-        R, P = self._free_residual(x, p, w, point_loads)
-        rn = np.linalg.norm(R)
+        with np.errstate(over="ignore", invalid="ignore"):  # a start far out is rejected below
+            R, P = self._free_residual(x, p, w, point_loads)
+            rn = np.linalg.norm(R)
         lu, lux = None, None
         for it in range(1, maxiter + 1):
             if not np.isfinite(rn):
