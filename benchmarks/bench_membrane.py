@@ -112,6 +112,7 @@ def timed_solve(V, T, rim, wrinkling, repeat=3, **solve):
         time=elapsed,
         iterations=res.iterations,
         factorizations=res.info["factorizations"],
+        chord=res.info["chord_steps"],
         converged=res.converged,
         wrinkled=state["wrinkled_area_ratio"],
         slack=state["slack_area_ratio"],
@@ -123,14 +124,14 @@ def timed_solve(V, T, rim, wrinkling, repeat=3, **solve):
 def bench_wrinkling(rings, grid):
     print("\nTension field (wrinkling=True) against plain SVK, times in s (set-up + solve, best of 3)", flush=True)
     print(
-        f"{'case':<34} {'triangles':>9} {'wrinkling':>9} {'time':>7} {'Newton':>6} {'#fact':>5} "
+        f"{'case':<34} {'triangles':>9} {'wrinkling':>9} {'time':>7} {'Newton':>6} {'#fact':>5} {'chord':>5} "
         f"{'wrinkled':>8} {'slack':>6} {'min s2 Pa':>10} {'converged':>9}",
         flush=True,
     )
 
     def row(name, ntri, wr, o):
         print(
-            f"{name:<34} {ntri:>9} {str(wr):>9} {o['time']:>7.3f} {o['iterations']:>6} {o['factorizations']:>5} "
+            f"{name:<34} {ntri:>9} {str(wr):>9} {o['time']:>7.3f} {o['iterations']:>6} {o['factorizations']:>5} {o['chord']:>5} "
             f"{o['wrinkled']:>8.3f} {o['slack']:>6.3f} {o['min_stress']:>10.4g} {str(o['converged']):>9}",
             flush=True,
         )
@@ -148,13 +149,19 @@ def bench_wrinkling(rings, grid):
     # (one attempt of 50 Newton iterations without load stepping: it does not converge)
     plain = timed_solve(V, T, rim, False, repeat=1, pressure=20.0, fixed_positions=pushed, maxiter=50, load_stepping=False)
     wr = timed_solve(V, T, rim, True, pressure=20.0, fixed_positions=pushed)
+    # the same two solves with Newton steps only (no chord steps)
+    twin_n = timed_solve(V, T, rim, False, pressure=20.0, fixed_positions=held, chord=False)
+    wr_n = timed_solve(V, T, rim, True, pressure=20.0, fixed_positions=pushed, chord=False)
     row("square, y held (taut twin)", len(T), False, twin)
     row("square, y pushed in 2 % (wrinkles)", len(T), False, plain)
     row("square, y pushed in 2 % (wrinkles)", len(T), True, wr)
+    row("square, y held, no chord steps", len(T), False, twin_n)
+    row("square, y pushed, no chord steps", len(T), True, wr_n)
     print(
         f"ratio wrinkling / plain: Hencky disc {on['time'] / off['time']:.2f}x "
         f"(same answer: max |dx| = {np.abs(on['vertices'] - off['vertices']).max():.1e} m); "
-        f"wrinkling square / plain taut twin {wr['time'] / twin['time']:.2f}x (goal <= 1.5x)",
+        f"wrinkling square / plain taut twin {wr['time'] / twin['time']:.2f}x (goal <= 1.5x; "
+        f"without chord steps {wr_n['time'] / twin_n['time']:.2f}x)",
         flush=True,
     )
 

@@ -7,6 +7,7 @@ import pytest
 from compas_pneuform.errors import ConvergenceError, InputError
 from compas_pneuform.fem.membrane import MembraneModel, simulate_membrane
 from test_membrane_meshes import cylinder, disc, sphere_octant
+from test_wrinkling import grid
 
 E, T0 = 1e6, 1e-3
 
@@ -45,11 +46,53 @@ def test_newton_near_the_solution_takes_few_iterations():
     V, T, rim = disc(1.0, 16)
     model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=0.3)
     p = 1e-3 * E * T0
-    first = model.solve(thickness=T0, pressure=p)
-    again = model.solve(thickness=T0, pressure=p * 1.2, x0=first.vertices)
+    # Newton steps only: with chord steps (the default) an iteration is two steps of one factor
+    first = model.solve(thickness=T0, pressure=p, chord=False)
+    again = model.solve(thickness=T0, pressure=p * 1.2, x0=first.vertices, chord=False)
     assert again.converged and again.load_steps == 1 and again.iterations <= 6
+    assert again.info["chord_steps"] == 0
     rho = np.array(again.residual_history[1:]) / np.array(again.residual_history[:-1])
     assert np.all(rho[-3:] < 0.1) and rho[-2] < rho[-3], rho  # superlinear: contraction factors fall
+
+
+def _square(n, a=1.0):
+    """Structured n x n square of side a (tests/test_wrinkling.py's grid) and its rim."""
+    V, T = grid(n, a)
+    return V, T, np.where(np.abs(V[:, :2]).max(axis=1) > a / 2 * (1 - 1e-9))[0]
+
+
+@pytest.mark.parametrize("case", ["warm-started disc", "wrinkling square"])
+def test_chord_steps_save_factorisations_and_reach_the_same_state(case):
+    """A chord step reuses the iteration's factor: fewer factorisations, the same equilibrium,
+    and the reported residual is the residual at the returned state (recomputed here)."""
+    if case == "warm-started disc":
+        V, T, rim = disc(1.0, 16)
+        model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=0.3)
+        x0 = model.solve(thickness=T0, pressure=1e-3 * E * T0).vertices
+        loads = dict(thickness=T0, pressure=1.2e-3 * E * T0)
+        kw = dict(x0=x0)
+    else:  # the benchmark's case: x pulled 5 %, y pushed in 2 %, inflated (wrinkled bands)
+        V, T, rim = _square(16)
+        model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=0.3, wrinkling=True)
+        loads = dict(thickness=T0, pressure=20.0)
+        kw = dict(fixed_positions=V[rim] * [1.05, 0.98, 1.0])
+    newton = model.solve(**loads, **kw, chord=False)
+    chord = model.solve(**loads, **kw)
+    assert newton.converged and chord.converged
+    assert newton.info["chord_steps"] == 0 and chord.info["chord_steps"] >= 1
+    assert chord.info["factorizations"] < newton.info["factorizations"]
+    free = ~model.fixed_mask
+    for res in (newton, chord):
+        r = model.gradient(res.vertices, **loads).reshape(-1, 3)
+        # (the two sum the element forces in other orders: at the converged state, near the
+        # round-off floor, they differ in the 5th digit; a residual of another iterate would
+        # differ by the contraction of a step, >= 10x)
+        assert res.residual == pytest.approx(np.abs(r[free]).max(), rel=1e-3, abs=0.0)
+        assert res.residual_history[-1] == res.residual
+    u = np.abs(newton.vertices - V).max()
+    assert np.abs(chord.vertices - newton.vertices).max() <= 1e-8 * u
+    if model.wrinkling:
+        assert np.array_equal(model.tension_state(chord.vertices)["state"], model.tension_state(newton.vertices)["state"])
 
 
 @pytest.mark.parametrize("pressure_model", ["volume", "follower"])
@@ -86,14 +129,15 @@ def test_cylinder_with_fixed_ends():
     assert radius.std() < 1e-3 * (lam - 1)
 
 
-def test_load_stepping_recovers_a_case_that_fails_in_one_step():
+@pytest.mark.parametrize("chord, maxiter", [(False, 6), (True, 5)])  # chord steps converge in 6
+def test_load_stepping_recovers_a_case_that_fails_in_one_step(chord, maxiter):
     V, T, rim = disc(1.0, 16)
     model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=0.3)
     p = 1e-2 * E * T0
     with pytest.raises(ConvergenceError):
-        model.solve(thickness=T0, pressure=p, maxiter=6, load_stepping=False)
-    stepped = model.solve(thickness=T0, pressure=p, maxiter=6)
-    direct = model.solve(thickness=T0, pressure=p, maxiter=50)
+        model.solve(thickness=T0, pressure=p, maxiter=maxiter, load_stepping=False, chord=chord)
+    stepped = model.solve(thickness=T0, pressure=p, maxiter=maxiter, chord=chord)
+    direct = model.solve(thickness=T0, pressure=p, maxiter=50, chord=chord)
     assert stepped.converged and stepped.load_steps > 1 and direct.load_steps == 1
     assert np.allclose(stepped.vertices, direct.vertices, atol=1e-9)
 

@@ -87,8 +87,9 @@ def test_unresolvable_sliver_is_not_converged():
     assert not r.converged and r.info["criterion"] == "not converged"
 
 
-def test_too_few_iterations_are_not_accepted_by_the_floor():
+@pytest.mark.parametrize("chord, maxiter", [(False, 4), (True, 3)])  # with chord steps 4 reach 3e-7 N
+def test_too_few_iterations_are_not_accepted_by_the_floor(chord, maxiter):
     V, T = fan(1e-4)
     r = simulate_membrane(rest_vertices=V, triangles=T, fixed=FIXED, E=E, nu=NU, thickness=T0, pressure=P,
-                          maxiter=4, load_stepping=False, raise_on_failure=False)
+                          maxiter=maxiter, load_stepping=False, raise_on_failure=False, chord=chord)
     assert not r.converged and r.residual > 1e-4

@@ -141,7 +141,7 @@ double Model::element(int e, const double* X, const Loads& L, double lam, double
 }
 
 double Model::evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eigen::VectorXd& r, double& scale,
-                       double& eabs, bool matrix, int* nontaut) {
+                       double& eabs, bool matrix, int* nontaut, std::vector<signed char>* states) {
   Eigen::VectorXd rint = Eigen::VectorXd::Zero(3 * nv_), rext = Eigen::VectorXd::Zero(3 * nv_);
   if (matrix) std::fill(kvals_.begin(), kvals_.end(), 0.0);
   double Pi = 0.0;
@@ -150,10 +150,12 @@ double Model::evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eig
   Mat9 H;
   const double* X = x.data();
   if (nontaut) *nontaut = 0;
+  if (states) states->resize(nf_);
   for (int e = 0; e < nf_; ++e) {
     int state = kTaut;
     double pe = element(e, X, L, lam, fi, fe, matrix ? &H : nullptr, &state);
     if (nontaut && state != kTaut) ++*nontaut;
+    if (states) (*states)[e] = static_cast<signed char>(state);
     Pi += pe;
     eabs += std::abs(pe);
     for (int a = 0; a < 3; ++a)

@@ -39,11 +39,13 @@ struct SolveOptions {
   bool load_stepping = true;
   double min_step = 1.0 / 1024.0;
   bool predictor = true;  // follower pressure: on failure, restart from the volume-potential solution (with load_stepping)
+  bool chord = true;      // after a full Newton step, a chord step with the same factor (solver.cpp)
 };
 
 struct SolveStats {
   bool converged = false;
   int iterations = 0, load_steps = 0, factorizations = 0;
+  int chord_steps = 0;  // accepted chord steps (each within a Newton iteration, with its factor)
   long factor_nnz = 0;  // entries of the Cholesky factor L (lower triangle, supernodal), 0 if none
   double residual = 0.0, load_factor = 0.0;
   // What accepted the last Newton solve: "tolerance" (max|r_free| <= tol * force scale) or
@@ -120,8 +122,9 @@ class Model {
                  Mat9* H, int* state = nullptr) const;
   void gather(int e, const double* X, double x[3][3]) const;
   // Residual (3n) and conservative energy; optionally the free tangent values into kvals_.
+  // (tension-field state per face into *states when given)
   double evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eigen::VectorXd& r, double& scale,
-                  double& eabs, bool matrix, int* nontaut = nullptr);
+                  double& eabs, bool matrix, int* nontaut = nullptr, std::vector<signed char>* states = nullptr);
   void assemble_regulariser(const Loads& L);
   bool factorize(double mu, bool symmetric, SolveStats& st);
   Eigen::VectorXd solve_free(const Eigen::VectorXd& rhs_free, bool transpose);
@@ -157,6 +160,7 @@ class Model {
   Eigen::MatrixX2i cab_;  // (m, 2) cable vertex pairs
   std::vector<int> cpos_;  // 36 per cable: index into K_ values or -1
   std::vector<double> kvals_, rvals_;
+  std::vector<double> ktrial_;  // tangent values at the line search's full-step trial (solver.cpp)
   // Symmetric tangent: Cholesky (analysed once per model). Non-symmetric tangent K: GMRES on K
   // preconditioned by the Cholesky factor of its symmetric part (K + K^T)/2 when that is positive
   // definite (then K is nonsingular), else, or when GMRES does not converge, SparseLU.

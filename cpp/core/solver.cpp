@@ -18,6 +18,16 @@
 // least kMuWrinkle = 1e-8 (a prestress of 1e-8 E in the factorised matrix only: the residual and
 // the energy stay exact, so the converged state is exact; Newton's contraction is then of the
 // order of 1e-8 E / (stiffness), quadratic in practice down to the tolerance).
+// Chord steps: after a full Newton step from x0 to x1 that changed no face's tension-field state,
+// the factor of x0's tangent is used once more, with the residual at x1 (one back-substitution,
+// no factorisation); the step is kept if it passes the line search's Armijo test at step 1, else
+// x1 stands. Near the solution this makes each iteration two steps of one factor (Newton then a
+// chord step: convergence of order 3 in exact arithmetic for smooth problems), e.g. 9 instead of
+// 11 factorisations for the taut 10k-triangle square of bench_membrane.py. A face that changed
+// state makes x0's tangent a model of another branch of the relaxed law (the wrinkled branch has
+// no lateral stiffness), whose chord steps increase the potential: then none is tried.
+// The line search's first trial (the full step) assembles the tangent too; when it is accepted,
+// the next iteration starts from those values instead of evaluating the same state again.
 // Non-conservative loads (follower pressure on a free rim, area load per current area) make the
 // tangent non-symmetric: then it is solved by GMRES preconditioned with the Cholesky factor of its
 // symmetric part (or SparseLU when that part is not positive definite or GMRES stalls) and the
@@ -198,11 +208,41 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
   double scale, eabs, st_scale, st_eabs;
   double rn_prev = std::numeric_limits<double>::infinity();
   const double step_negligible = std::sqrt(std::numeric_limits<double>::epsilon());
+  // The line search's first trial (the full step, which is usually accepted) also assembles the
+  // tangent there, into ktrial_: once accepted it is the next iterate's, whose evaluation is then
+  // not repeated (the same x, the same numbers).
+  bool evaluated = false;
+  int nontaut = 0, nontaut_t = 0;
+  std::vector<signed char> sx, sxt;  // tension-field state per face at x and at the trial
+  double Pi = 0.0, Pt = 0.0;
+  ktrial_.resize(kvals_.size());
+  // Armijo test of a trial (rt, Pt) at step alpha along a direction of slope r.d from a state of
+  // potential P0, |element energy| eabs0 and free residual norm rn0 (2-norm): the potential when
+  // symmetric, else |r| (or the trial converged)
+  auto armijo = [&](double Pt, double P0, double eabs0, double slope, double rn0, double alpha) {
+    const double rtn_inf = free_norm_inf(rt);
+    if (!std::isfinite(Pt) || !std::isfinite(rtn_inf)) return false;
+    if (sym) return Pt <= P0 + 1e-4 * alpha * slope + 1e-12 * eabs0;
+    double rt2 = 0.0;
+    for (int i = 0; i < 3 * nv_; ++i)
+      if (fid_[i] >= 0) rt2 += rt[i] * rt[i];
+    return std::sqrt(rt2) <= (1.0 - 1e-4 * alpha) * rn0 || rtn_inf <= o.tol * st_scale;
+  };
+  // the fully evaluated trial (states, tangent, residual, potential) becomes the iterate's
+  auto adopt_trial = [&]() {
+    sx.swap(sxt);
+    kvals_.swap(ktrial_);
+    r.swap(rt);
+    Pi = Pt;
+    scale = st_scale;
+    eabs = st_eabs;
+    nontaut = nontaut_t;
+  };
   its = 0;
   for (;;) {
     double t0 = now();
-    int nontaut = 0;
-    double Pi = evaluate(x, L, lam, r, scale, eabs, true, &nontaut);
+    if (!evaluated) Pi = evaluate(x, L, lam, r, scale, eabs, true, &nontaut, &sx);
+    evaluated = false;
     st.t_assembly += now() - t0;
     if (wrinkling_ && nontaut > 0) mu = std::max(mu, kMuWrinkle);
     const double rn = free_norm_inf(r);
@@ -221,7 +261,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
       if (fid_[i] >= 0) rf[fid_[i]] = r[i];
     const double rn2 = rf.norm();
     const double cap = std::max(size_, (x.reshaped(3, nv_).rowwise().maxCoeff() - x.reshaped(3, nv_).rowwise().minCoeff()).norm());
-    bool accepted = false;
+    bool accepted = false, same_states = false;
     double grow = 10.0;  // the next mu increase
     for (int attempt = 0; attempt < 40 && !accepted; ++attempt) {
       if (attempt > 0) mu = std::max(grow * mu, 1e-4);
@@ -278,21 +318,15 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
         for (int i = 0; i < 3 * nv_; ++i)
           if (fid_[i] >= 0) xt[i] += alpha * d[fid_[i]];
         double t2 = now();
-        double Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, false);
-        st.t_assembly += now() - t2;
-        double rtn_inf = free_norm_inf(rt);
-        bool ok;
-        if (!std::isfinite(Pt) || !std::isfinite(rtn_inf)) {
-          ok = false;
-        } else if (sym) {
-          ok = Pt <= Pi + 1e-4 * alpha * slope + 1e-12 * eabs;
+        if (alpha == 1.0) {
+          kvals_.swap(ktrial_);  // kvals_ (this iterate's tangent) stays intact for a retry at another mu
+          Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, true, &nontaut_t, &sxt);
+          kvals_.swap(ktrial_);
         } else {
-          double rt2 = 0.0;
-          for (int i = 0; i < 3 * nv_; ++i)
-            if (fid_[i] >= 0) rt2 += rt[i] * rt[i];
-          ok = std::sqrt(rt2) <= (1.0 - 1e-4 * alpha) * rn2 || rtn_inf <= o.tol * st_scale;
+          Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, false);
         }
-        if (ok) {
+        st.t_assembly += now() - t2;
+        if (armijo(Pt, Pi, eabs, slope, rn2, alpha)) {
           accepted = true;
           break;
         }
@@ -307,12 +341,41 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
       if (accepted) {
         x.swap(xt);
         if (alpha == 1.0) {
+          evaluated = true;  // the next iterate's residual, energy and tangent: those of the trial
+          same_states = sx == sxt;
+          adopt_trial();
           mu *= 0.1;
           if (mu < 1e-9) mu = 0.0;
         }
       }
     }
     if (!accepted) return false;
+    if (evaluated && same_states && o.chord && !(free_norm_inf(r) <= o.tol * scale)) {
+      // chord step: the factor of this iteration solved again with the residual at the new
+      // iterate (one back-substitution, no factorisation), kept if its full step decreases the
+      // potential (|r| when non-symmetric) by the same Armijo test as a Newton step
+      for (int i = 0; i < 3 * nv_; ++i)
+        if (fid_[i] >= 0) rf[fid_[i]] = r[i];
+      double t1 = now();
+      Eigen::VectorXd dc = -solve_free(rf, false);
+      st.t_solve += now() - t1;
+      const double slope = rf.dot(dc);
+      if (dc.allFinite() && dc.lpNorm<Eigen::Infinity>() <= cap && (!sym || slope < 0.0)) {
+        xt = x;
+        for (int i = 0; i < 3 * nv_; ++i)
+          if (fid_[i] >= 0) xt[i] += dc[fid_[i]];
+        double t2 = now();
+        kvals_.swap(ktrial_);
+        Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, true, &nontaut_t, &sxt);
+        kvals_.swap(ktrial_);
+        st.t_assembly += now() - t2;
+        if (armijo(Pt, Pi, eabs, slope, rf.norm(), 1.0)) {
+          x.swap(xt);
+          adopt_trial();
+          ++st.chord_steps;
+        }
+      }
+    }
     ++its;
     ++st.iterations;
   }
@@ -382,6 +445,7 @@ SolveStats Model::solve_with_predictor(Eigen::VectorXd& x, const Eigen::VectorXd
   sc.predictor = true;
   sc.iterations += failed.iterations + sv.iterations;
   sc.factorizations += failed.factorizations + sv.factorizations;
+  sc.chord_steps += failed.chord_steps + sv.chord_steps;
   sc.t_assembly += failed.t_assembly + sv.t_assembly;
   sc.t_factorization += failed.t_factorization + sv.t_factorization;
   sc.t_solve += failed.t_solve + sv.t_solve;

@@ -323,6 +323,7 @@ class MembraneModel:
         maxiter=50,
         load_stepping=True,
         raise_on_failure=True,
+        chord=True,
     ):
         """Find the equilibrium of the membrane under the given loads.
 
@@ -355,6 +356,10 @@ class MembraneModel:
             Step the load automatically when a load level fails.
         raise_on_failure : bool
             Raise :class:`ConvergenceError` if not converged, else return ``converged=False``.
+        chord : bool
+            After a full Newton step that changed no face's tension-field state, try a chord step
+            with the same factorisation (kept if it passes the line search's test;
+            ``info["chord_steps"]`` counts them). False: Newton steps only.
 
         Returns
         -------
@@ -371,7 +376,8 @@ class MembraneModel:
             target[self.fixed] = check_array(fixed_positions, (len(self.fixed), 3), "fixed_positions")
         if x0 is None:
             start[self.fixed] = target[self.fixed]
-        x, info = self._core.solve(start, target, loads, tol=float(tol), maxiter=int(maxiter), load_stepping=bool(load_stepping))
+        x, info = self._core.solve(start, target, loads, tol=float(tol), maxiter=int(maxiter), load_stepping=bool(load_stepping),
+                                   chord=bool(chord))
         # reactions from the physical (per-face follower) pressure load: at fixed rim vertices the
         # gradient of -p V is not the pressure load, though it is at every free vertex
         true_loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads, follower=True, **cable_kw)
