@@ -1,6 +1,6 @@
 """Profile of the pipeline (fit -> initial -> materialise -> group) per stage and per subdivision level.
 
-    python benchmarks/bench_pipeline.py [--scene data/creased_vault.scene.json] [--levels 0 1 2] [--timeout 1800]
+    python benchmarks/bench_pipeline.py [--scene data/creased_vault.scene.json] [--levels 0 1 2] [--fit-only]
 
 Each level is the scene's target subdivided with :func:`compas_pneuform.study.subdivide` (as the
 study's resolution sweep does) and run through :func:`compas_pneuform.workflow.compute.run_pipeline`
@@ -32,7 +32,7 @@ from compas_pneuform.fdm.equilibrium import FDMData
 from compas_pneuform.materialise.problem import MaterialiseProblem
 from compas_pneuform.scene import FormworkScene
 from compas_pneuform.study import subdivide
-from compas_pneuform.workflow.compute import run_pipeline
+from compas_pneuform.workflow.compute import fit_stage, run_pipeline
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -162,6 +162,18 @@ def profile_level(scene0, level):
     return profile, res, len(res.fit.faces), len(res.problem.tri.triangles), total
 
 
+def profile_fit(scene0, level):
+    """The fit stage alone of one level (``--fit-only``); returns (profile, FitStage, total s)."""
+    scene = level_scene(scene0, level)
+    profile = Profile()
+    t = time.perf_counter()
+    with instrumented(profile):
+        stage = fit_stage(scene)
+    total = time.perf_counter() - t
+    profile.close("fit")
+    return profile, stage, total
+
+
 def table(profile, level, faces, ntri):
     head = ("| level | stage | time s | FEM s | FDM s | evals | FDM solves | FDM Newton | FDM LU | FDM failed (LU) | fit KKT LU "
             "| FEM solves | FEM Newton "
@@ -192,9 +204,20 @@ def main(argv=None):
     p.add_argument("--scene", default=os.path.join(HERE, "..", "data", "creased_vault.scene.json"))
     p.add_argument("--levels", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--json", help="also write the counters of every stage to this JSON file")
+    p.add_argument("--fit-only", action="store_true", help="only the fit stage of every level (same counters)")
     args = p.parse_args(argv)
     scene0 = FormworkScene.from_json(args.scene)
     print("load average (1, 5, 15 min) at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    if args.fit_only:
+        for level in args.levels:
+            profile, stage, total = profile_fit(scene0, level)
+            r = stage.result
+            print(table(profile, level, len(stage.faces), 0)[0].rsplit("\n", 1)[0])
+            print("level {}: {} faces, fit {:.1f} s, converged {} ({}), {} LM iterations, {} outer, max deviation "
+                  "{:.4g} m, load average {:.2f}".format(level, len(stage.faces), total, r.converged, r.criterion,
+                                                        r.iterations, r.outer_iterations, float(r.deviation.max()),
+                                                        os.getloadavg()[0]), flush=True)
+        return 0
     summary, dump = [], {}
     for level in args.levels:
         profile, res, faces, ntri, total = profile_level(scene0, level)

@@ -5,7 +5,15 @@ each sample covers at most twice the median triangle radius) gives candidate tri
 candidate is projected exactly (Ericson's region test, *Real-Time Collision Detection*, 5.1.5).
 The search is exact: a point keeps asking for more candidates until the k-th nearest sample is
 farther than the best distance found plus the largest sample radius, so no closer triangle can
-be missed.
+be missed. Of several triangles at the same (computed) distance the one of lowest index is taken.
+
+Repeated queries of points that move a little (the vertices of a fit or of a materialisation)
+start from the triangle each point had in the last query of as many points: if a point is within
+``reach / 2`` of that triangle ``h`` at distance ``d``, every triangle closer than ``d`` lies within
+``2 d <= reach`` of ``h``, so among the neighbours of ``h`` (precomputed once; the triangles within
+``reach`` of it) those whose bounding sphere comes within ``d`` are all the candidates. The result is
+the same as that of the full query (same points, distances, triangles and regions); points farther
+out take the full query.
 """
 
 import numpy as np
@@ -123,12 +131,66 @@ class TriangleSurface:
         self.radius = float((rad / k).max()) * (1 + 1e-9)
         self.tree = cKDTree(np.concatenate(samples))
         self.nt = len(t)
+        # bounding spheres of the triangles and of the samples' sub-triangles (the fast path)
+        self.centroids, self.bounds = centroids, rad * (1 + 1e-9)
+        self._sample_radius = (rad / k)[self.owner] * (1 + 1e-9)
+        self.reach = float(np.median(rad))  # the fast path serves points within reach / 2 of their last triangle
+        self._near = None  # (indptr, indices): the triangles within reach of each triangle, built on first use
+        self._hints = {}  # number of points -> triangles of the last query of as many points
+
+    def _neighbours(self):
+        """CSR (indptr, indices) of the triangles within :attr:`reach` of each triangle (itself included).
+
+        Two triangles at distance ``<= reach`` have samples within ``r_1 + r_2 + reach`` (``r`` the
+        radii of the samples' sub-triangles): the pairs of samples that close are a superset.
+        """
+        if self._near is None:
+            rs = self._sample_radius
+            pts = self.tree.data
+            pairs = self.tree.query_pairs(2.0 * float(rs.max()) + self.reach, output_type="ndarray")
+            i, j = pairs[:, 0], pairs[:, 1]
+            close = np.linalg.norm(pts[i] - pts[j], axis=1) <= (rs[i] + rs[j] + self.reach) * (1 + 1e-9)
+            ti, tj = self.owner[i[close]], self.owner[j[close]]
+            own = np.arange(self.nt)
+            key = np.sort(np.concatenate([ti * self.nt + tj, tj * self.nt + ti, own * self.nt + own]))
+            key = key[np.r_[True, key[1:] != key[:-1]]]
+            rows, cols = key // self.nt, key % self.nt
+            self._near = (np.searchsorted(rows, np.arange(self.nt + 1)), cols)
+        return self._near
+
+    def _closest_near(self, p, hint):
+        """The fast path: for points ``p`` (m, 3) within ``reach / 2`` of their triangles ``hint`` (m,),
+        the exact closest features; returns (served (m,) bool, best, dist, face, region) of the served."""
+        d_h = np.linalg.norm(closest_point_triangles(p, self.a[hint], self.b[hint], self.c[hint]) - p, axis=1)
+        served = 2.0 * d_h <= self.reach * (1 - 1e-9)
+        idx = np.flatnonzero(served)
+        if len(idx) == 0:
+            return served, np.empty((0, 3)), np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64)
+        indptr, indices = self._neighbours()
+        h = hint[idx]
+        counts = indptr[h + 1] - indptr[h]
+        rows = np.repeat(np.arange(len(idx)), counts)
+        starts = np.repeat(indptr[h] - np.cumsum(counts) + counts, counts)
+        cand = indices[starts + np.arange(len(rows))]
+        pp = p[idx][rows]
+        # a triangle whose bounding sphere is farther than d_h cannot be (as) close
+        reach = d_h[idx][rows] * (1 + 1e-9) + self.bounds[cand]
+        gap = pp - self.centroids[cand]
+        keep = np.einsum("ij,ij->i", gap, gap) <= reach * reach
+        rows, cand, pp = rows[keep], cand[keep], pp[keep]
+        cp, reg = closest_point_triangles(pp, self.a[cand], self.b[cand], self.c[cand], return_region=True)
+        d = np.linalg.norm(cp - pp, axis=1)
+        order = np.lexsort((cand, d, rows))  # per point: smallest distance, then lowest triangle index
+        first = order[np.r_[True, rows[order][1:] != rows[order][:-1]]]
+        return served, cp[first], d[first], cand[first], reg[first]
 
     def closest(self, points, k=8, return_region=False):
         """Closest points (m, 3), distances (m,) and triangle indices (m,) for points (m, 3).
 
         With ``return_region`` also the region of the closest point in its triangle (m,), coded as
-        in :func:`closest_point_triangles` (0 interior, 1-3 vertices, 4-6 edges).
+        in :func:`closest_point_triangles` (0 interior, 1-3 vertices, 4-6 edges). Of triangles at
+        the same distance the lowest index is returned. The triangles found are kept as the start
+        of the next query of as many points (the fast path of the module docstring; same result).
         """
         p = np.asarray(points, dtype=float).reshape(-1, 3)
         m = len(p)
@@ -137,6 +199,21 @@ class TriangleSurface:
         face = np.zeros(m, dtype=np.int64)
         region = np.zeros(m, dtype=np.int64)
         todo = np.arange(m)
+        hint = self._hints.get(m)
+        if hint is not None and m:
+            served, cp, d, f, reg = self._closest_near(p, hint)
+            sel = np.flatnonzero(served)
+            best[sel], dist[sel], face[sel], region[sel] = cp, d, f, reg
+            todo = np.flatnonzero(~served)
+        self._full_query(p, todo, k, best, dist, face, region)
+        if m and np.isfinite(p).all():
+            if len(self._hints) >= 8 and m not in self._hints:
+                self._hints.pop(next(iter(self._hints)))
+            self._hints[m] = face.copy()
+        return (best, dist, face, region) if return_region else (best, dist, face)
+
+    def _full_query(self, p, todo, k, best, dist, face, region):
+        """The KD-tree query of the points ``p[todo]``, written into best, dist, face, region."""
         ns = len(self.owner)
         k = min(k, ns)
         while len(todo):
@@ -146,14 +223,17 @@ class TriangleSurface:
             fi = ik.ravel()
             cp, reg = closest_point_triangles(pp, self.a[fi], self.b[fi], self.c[fi], return_region=True)
             d = np.linalg.norm(cp - pp, axis=1).reshape(len(todo), -1)
-            j = np.argmin(d, axis=1)
+            dmin = d.min(axis=1)
+            # the lowest triangle index among the candidates at the smallest distance
+            tied = np.where(d == dmin[:, None], ik, np.iinfo(np.int64).max)
+            fmin = tied.min(axis=1)
+            j = np.argmax(tied == fmin[:, None], axis=1)
             rows = np.arange(len(todo))
-            dbest = d[rows, j]
-            better = dbest < dist[todo]
+            better = (dmin < dist[todo]) | ((dmin == dist[todo]) & (fmin < face[todo]))
             sel = todo[better]
-            dist[sel] = dbest[better]
+            dist[sel] = dmin[better]
             best[sel] = cp.reshape(len(todo), -1, 3)[rows, j][better]
-            face[sel] = ik[rows, j][better]
+            face[sel] = fmin[better]
             region[sel] = reg.reshape(len(todo), -1)[rows, j][better]
             if k >= ns:
                 break
@@ -161,7 +241,6 @@ class TriangleSurface:
             ok = dk[:, -1] > dist[todo] + self.radius
             todo = todo[~ok]
             k = min(4 * k, ns)
-        return (best, dist, face, region) if return_region else (best, dist, face)
 
 
 def closest_points(points, vertices, triangles):

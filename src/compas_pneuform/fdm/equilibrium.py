@@ -216,11 +216,14 @@ class FDMData:
 
     # ------------------------------------------------------------------ solve
     def solve(self, *, x0=None, pressure=0.0, area_load=0.0, point_loads=None, tol=1e-9, maxiter=100,
-              continuation=True, return_state=False):
+              continuation=True, return_state=False, stall=0):
         """Equilibrium for the current force densities; see :func:`solve_equilibrium`.
 
         ``x0`` (n, 3) is a warm start for the free vertices (used only with pressure or area load);
-        the fixed vertices always keep the coordinates given to :meth:`from_params`.
+        the fixed vertices always keep the coordinates given to :meth:`from_params`. With ``stall``
+        > 0 a Newton solve gives up (as at ``maxiter``) once its residual norm has not halved in
+        ``stall`` iterations: for trial points that should fail fast (a damped Newton crawling far
+        from an equilibrium); 0, the default: no such limit.
         """
         pressure, area_load = float(pressure), float(area_load)
         if point_loads is not None:
@@ -267,7 +270,7 @@ class FDMData:
             xw = x.copy()
             xw[self.free] = x0[self.free]
             st, its = self._newton(_State(xw, 1.0), 1.0, pressure, area_load, point_loads, tol, maxiter, refsign,
-                                   eigcheck)
+                                   eigcheck, stall)
             iterations += its
             if st is not None:
                 return self._result(st, pressure, area_load, point_loads, tol, iterations, 1, return_state)
@@ -280,7 +283,7 @@ class FDMData:
         while state.lam < 1.0:
             target = min(1.0, state.lam + dlam)
             st, its = self._newton(state, target, pressure, area_load, point_loads, tol, maxiter, refsign,
-                                   eigcheck)
+                                   eigcheck, stall)
             iterations += its
             if st is not None:
                 state = st
@@ -312,13 +315,14 @@ class FDMData:
         P = self.external(x, p, w, point_loads)
         return (self.internal(x) - P)[self.free], P
 
-    def _newton(self, state, lam, pressure, area_load, point_loads, tol, maxiter, refsign, eigcheck=False):
+    def _newton(self, state, lam, pressure, area_load, point_loads, tol, maxiter, refsign, eigcheck=False, stall=0):
         """Newton at load factor ``lam`` from ``state``; returns (_State or None, iterations).
 
         ``refsign`` is the sign of det K at the start of the path; a converged state whose tangent
         has another determinant sign, or (with ``eigcheck``) more real negative eigenvalues than the
         tangent at ``state`` that did not come from complex pairs, lies beyond a limit point and is
-        rejected (None).
+        rejected (None). With ``stall`` > 0, None once the residual norm has not halved in the last
+        ``stall`` iterations.
         """
         p, w = lam * pressure, lam * area_load
         x = state.x.copy()
@@ -326,6 +330,7 @@ class FDMData:
             R, P = self._free_residual(x, p, w, point_loads)
             rn = np.linalg.norm(R)
         lu, lux = None, None
+        norms = [rn]  # residual norm after every step
         for it in range(1, maxiter + 1):
             if not np.isfinite(rn):
                 return None, it
@@ -338,6 +343,8 @@ class FDMData:
                     if negative[0] > state.negative[0] and negative[1] > state.negative[1]:
                         return None, it  # an even number of real eigenvalues crossed zero
                 return _State(x, lam, lu, lux, negative=negative), it - 1
+            if stall and len(norms) > stall and rn > 0.5 * norms[-1 - stall]:
+                return None, it - 1  # a damped crawl: no halving of the residual in `stall` iterations
             try:
                 K = self._tangent(x, p, w).tocsc()
                 lu = splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
@@ -360,6 +367,7 @@ class FDMData:
                 if alpha < 1e-4:
                     return None, it
             x, R, P, rn = xt, Rt, Pt, rt
+            norms.append(rn)
         return None, maxiter
 
     def _result(self, state, pressure, area_load, point_loads, tol, iterations, steps, return_state):

@@ -30,7 +30,8 @@ the features hold); then the features are recomputed (a first step that raises t
 is halved until it does not, up to ``HALVINGS`` times). It stops when the inner problem converged
 and the features did not change (or the refreshed problem gives no step). When the target has one vertex per network
 vertex and no ``q0`` is given, a vertex-to-vertex fit (<= 50 iterations, counted in ``maxiter``)
-runs first and is kept as the start if it matches the target vertices (RMS below 1e-5 size).
+runs first and is kept as the start if it matches the target vertices (RMS below 1e-5 size); it
+gives up as soon as its rate of decrease cannot reach that within its iterations.
 The default start is the best uniform q (bounded 1-D search).
 ``method="lbfgsb"`` (L-BFGS-B on f and its adjoint gradient) and ``method="gd"`` (the paper's
 gradient descent ``q <- q - lambda grad f``, projected on the bounds, step halved whenever ``f``
@@ -251,10 +252,11 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
             pre = FitProblem(data, surface, tv, "vertex", loads)
             pre.warm_start(problem.x)
             nres = 3 * len(data.free)
+            keep = nres * (1e-5 * size) ** 2
             out = levenberg_marquardt(pre, pre.model(None), s, sbounds, min(maxiter // 2, 50), tol,
-                                       lambda s, f: None, nres * (tol * size) ** 2, gtol, active)
+                                       lambda s, f: None, nres * (tol * size) ** 2, gtol, active, ftarget=keep)
             iterations += out.iterations
-            if out.f <= nres * (1e-5 * size) ** 2:
+            if out.f <= keep:
                 s = out.s
                 problem.warm_start(out.x)
             else:

@@ -15,6 +15,9 @@ __all__ = ["projected_stationarity", "outer_loop", "gradient_descent", "levenber
 #: Halvings of a step in log q that would raise the true distance, before the surface fit gives up.
 HALVINGS = 20
 
+#: Steps over which Levenberg-Marquardt with ``ftarget`` measures its rate of decrease.
+RATE_WINDOW = 15
+
 
 def projected_stationarity(f, gs, s, sbounds, active):
     """First-order optimality of f in s = log q: max |projected df/ds| / f (0 = stationary).
@@ -137,7 +140,7 @@ class _LMResult(NamedTuple):
 
 
 def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteration, fsmall, gtol, active, mu=None,
-                         true_f=None):
+                         true_f=None, ftarget=None):
     """Levenberg-Marquardt on s = log q for the residual ``model`` (one sparse KKT solve per step).
 
     With ``true_f`` (a function of the vertices) the solve stops early, not converged, as soon as
@@ -145,6 +148,10 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
     lowest ``true_f`` (or the rising one if that is the first step, for the caller to shorten).
     Converged means ``f <= fsmall`` or :func:`stationarity` of the model objective ``<= gtol``; the
     step tests (``tol``) only trigger that check.
+    With ``ftarget`` the solve gives up (not converged) as soon as ``f`` cannot reach ``ftarget``
+    at its present rate: the decrease over the last :data:`RATE_WINDOW` steps, repeated over the
+    iterations left, would leave ``f > ftarget`` (a start that is kept only if it reaches
+    ``ftarget``; Levenberg-Marquardt converging to a zero residual speeds up, it does not slow down).
 
     The step minimises ``||r + J_x dx||^2 + mu ||ds||^2`` subject to the linearised equilibrium
     ``K dx + B ds = 0`` (``B = dR/ds``; the state is an equilibrium to the solver's tolerance, whose
@@ -178,6 +185,7 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
     state, r = evaluate(s)
     f = float(r @ r)
     best = (f, s, state.x, 0)  # lowest true objective met (the model is exact at the start)
+    fs = [f]  # f after every step (for ftarget)
     nu = 2.0
     for it in range(1, maxiter + 1):
         if f <= fsmall:
@@ -272,4 +280,9 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
             return _LMResult(best[1], best[2], best[0], False, it, mu)
         if f <= fsmall or ((decrease <= tol * f or step <= tol) and stationarity(state, r, model, s, f) <= gtol):
             return _LMResult(s, state.x, f, True, it, mu)
+        fs.append(f)
+        if ftarget is not None and len(fs) > RATE_WINDOW:
+            rate = fs[-1] / fs[-1 - RATE_WINDOW]  # < 1: every accepted step lowers f
+            if f * rate ** ((maxiter - it) / RATE_WINDOW) > ftarget:
+                return _LMResult(s, state.x, f, False, it, mu)  # ftarget out of reach at this rate
     return _LMResult(s, state.x, f, False, maxiter, mu)

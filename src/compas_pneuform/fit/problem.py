@@ -13,6 +13,9 @@ from ..errors import ConvergenceError, InputError, NoEquilibriumError
 
 __all__ = ["FitProblem", "FrozenFeatures"]
 
+#: Newton iterations within which the residual of a trial solve must halve (else the trial fails).
+TRIAL_STALL = 5
+
 
 class FrozenFeatures:
     """Residual ``r_k = M_k (X_k - c_k)`` per free vertex k with 3x3 projectors ``M_k`` (linear in X).
@@ -42,6 +45,7 @@ class FitProblem:
         self.x = None  # the warm start: the last equilibrium (n, 3) m, or None
         self.evaluations = 0
         self.continuation = True
+        self.stall = 0  # see FDMData.solve; TRIAL_STALL during trial()
 
     def warm_start(self, x):
         """Start the next equilibrium solve from ``x`` ((n, 3) m)."""
@@ -53,7 +57,8 @@ class FitProblem:
 
     def solve(self, q):
         self.data.update_forcedensities(q)
-        res, state = self.data.solve(x0=self.x, return_state=True, continuation=self.continuation, **self.loads)
+        res, state = self.data.solve(x0=self.x, return_state=True, continuation=self.continuation,
+                                     stall=self.stall, **self.loads)
         if not res.converged:
             raise ConvergenceError("equilibrium did not converge", residual=res.residual)
         self.x = res.vertices
@@ -62,14 +67,15 @@ class FitProblem:
     def trial(self, q):
         """:meth:`solve` of a trial step: Newton from the warm start (and once from the linear
         solution) without load continuation, so that a step beyond the load ceiling of its force
-        densities fails in a few Newton iterations instead of a continuation down to the ceiling.
+        densities fails in a few Newton iterations instead of a continuation down to the ceiling
+        (each Newton solve gives up once its residual has not halved in :data:`TRIAL_STALL` iterations).
         Raises :class:`~compas_pneuform.errors.ConvergenceError` (or ``NoEquilibriumError``) then;
         a step that converges gives the same equilibrium as :meth:`solve`."""
-        keep, self.continuation = self.continuation, False
+        keep, self.continuation, self.stall = self.continuation, False, TRIAL_STALL
         try:
             return self.solve(q)
         finally:
-            self.continuation = keep
+            self.continuation, self.stall = keep, 0
 
     def closest(self, x):
         """Closest points S (nf, 3) of the free vertices: on the target surface, or the target vertices."""
@@ -116,6 +122,14 @@ class FitProblem:
         r = model.residual(res.vertices[self.data.free])
         return float(r @ r), self.model_gradient(state, model, r)
 
+    def value(self, q):
+        """f (m^2) at force densities q (the true objective; as :meth:`value_and_grad`, without the gradient)."""
+        self.evaluations += 1
+        res, _ = self.solve(q)
+        x = res.vertices
+        d = x[self.data.free] - self.closest(x)
+        return float(np.sum(d * d))
+
     def value_and_grad(self, q):
         """f (m^2), df/dq (m,) and the equilibrium at force densities q (the true objective)."""
         self.evaluations += 1
@@ -146,7 +160,7 @@ def initial_q(problem, m, scale, bounds):
 
     def f(s):
         try:
-            return problem.value_and_grad(np.full(m, np.exp(s)))[0]
+            return problem.value(np.full(m, np.exp(s)))
         except (NoEquilibriumError, ConvergenceError):
             problem.forget_start()
             return np.inf
