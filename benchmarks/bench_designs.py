@@ -1,6 +1,6 @@
 """`pneuform run` on real designs: RhinoVAULT sessions and compas_tna vaults of the same kinds.
 
-    python benchmarks/bench_designs.py [--sessions DIR] [--mm NAME ...] [--only NAME ...] [-o OUT]
+    python benchmarks/bench_designs.py [--sessions DIR] [--mm NAME ...] [--only NAME ...] [--rest scaled] [-o OUT]
 
 Every design gets the same scene (the one a new user writes): supports as the file marks them
 (``"supports": "mesh"``), 1000 Pa, 2 cm of concrete at 1600 kg/m^3, E = 50 MPa, nu = 0.38,
@@ -12,6 +12,9 @@ t0 = 1 mm, 3 materials, every setting at its default. The designs are
   its 4 corners (its arches free), a dome with an oculus (its rim free), a creased vault (cross
   pattern, creases stiffened 3x along the diagonals) on 6 supports, a pillow vault (every boundary
   vertex supported).
+
+``--rest scaled`` runs every design with the paper's parametrisation instead
+(``settings.materialise.rest``: rest shape = target scaled by r, no free rest offsets).
 
 Each design runs as ``pneuform run SCENE -o OUT/NAME`` in its own process; the script prints
 one row per design (faces, supports / free boundary vertices, exit status, converged per stage,
@@ -75,8 +78,10 @@ VARIANTS = {"tna_cross_on_corners": cross_on_corners, "tna_oculus_dome": oculus_
             "tna_creased_on_six": creased_on_six, "tna_pillow": pillow}
 
 
-def scene(target, units=None):
+def scene(target, units=None, rest="free"):
     s = {"target": target, "supports": "mesh", "effects": EFFECTS, "material": MATERIAL, "materials": 3}
+    if rest != "free":
+        s["settings"] = {"materialise": {"rest": rest}}
     if units:
         s["units"] = units
     return s
@@ -118,6 +123,8 @@ def main():
     parser.add_argument("--sessions", help="folder of RhinoVAULT session files (*.json)")
     parser.add_argument("--mm", nargs="*", default=["rhinovault_session"], help="sessions drawn in millimetres")
     parser.add_argument("--only", nargs="*", help="run only these designs")
+    parser.add_argument("--rest", choices=("free", "scaled"), default="free",
+                        help="settings.materialise.rest of every design (default: free, the package's default)")
     parser.add_argument("-o", "--out", default=None, help="output folder (default: a temporary folder)")
     args = parser.parse_args()
     out = args.out or tempfile.mkdtemp(prefix="pneuform_designs_")
@@ -139,7 +146,7 @@ def main():
     for name, path, units in designs:
         scene_path = os.path.join(out, name + ".scene.json")
         with open(scene_path, "w") as f:
-            json.dump(scene(path, units), f, indent=1)
+            json.dump(scene(path, units, args.rest), f, indent=1)
         faces, sup, free = describe(path)
         row = run(name, scene_path, os.path.join(out, name))
         row.update(faces=faces, supports=sup, free=free, load=os.getloadavg()[0])
@@ -153,14 +160,14 @@ def main():
             print("    ", row.get("stderr"), {k: v for k, v in row.get("messages", {}).items() if v}, flush=True)
     with open(os.path.join(out, "designs.json"), "w") as f:
         json.dump(rows, f, indent=1)
-    print("\n| design | faces | supports / free | units | exit | converged (fit, initial, materialise, grouped) | met | "
+    print("\n| design | rest | faces | supports / free | units | exit | converged (fit, initial, materialise, grouped) | met | "
           "grouped max dev / span | wrinkled area | cables | time (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         conv = ", ".join({True: "yes", False: "no", None: "-"}[r.get("converged", {}).get(s)] for s in STAGES)
         ratio = "{:.3%}".format(r["ratio"]) if r.get("ratio") is not None else "-"
         wr = "{:.1%}".format(r["wrinkled"]) if r.get("wrinkled") is not None else "-"
-        print(f"| {r['name']} | {r['faces']} | {r['supports']} / {r['free']} | {r.get('units') or '-'} | {r['exit']} | {conv} | "
+        print(f"| {r['name']} | {args.rest} | {r['faces']} | {r['supports']} / {r['free']} | {r.get('units') or '-'} | {r['exit']} | {conv} | "
               f"{r.get('met')} | {ratio} | {wr} | {r.get('cables', 0)} | {r['time']:.0f} |")
     print(f"\noutputs in {out}; load average at the end {os.getloadavg()[0]:.2f}")
 

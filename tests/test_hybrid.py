@@ -3,6 +3,7 @@ with respect to the cables' rest lengths, and the pipeline on a cross vault stan
 
 import itertools
 import json
+import os
 import time
 
 import meshio
@@ -13,7 +14,7 @@ from compas_pneuform.errors import SceneError
 from compas_pneuform.fem.membrane import MembraneModel
 from compas_pneuform.materialise import MaterialiseProblem, initial_materialisation
 from compas_pneuform.materialise.catalogue import (CATALOGUE, group_cords, required_cord, rest_length_for_force)
-from compas_pneuform.materialise.hybrid import membrane_share, select_cables, size_cables
+from compas_pneuform.materialise.hybrid import membrane_share, select_cables, size_cables, valley_edges
 from compas_pneuform.materialise.problem import CABLE_BAND, cable_force_partials
 from compas_pneuform.scene import FormworkScene
 from compas_pneuform.workflow.compute import fit_stage, run_pipeline
@@ -121,11 +122,43 @@ def test_selection_free_edges_creases_and_key_lists():
                       strain_max=0.25, crease_cables=[["nope", "v0"]])
 
 
+def folded_plates(fold_deg, valley=True):
+    """Two unit squares joined along the y axis (edge 1-4), the second rotated by ``fold_deg`` about it,
+    upwards (towards the faces' +z normals: a valley) or downwards (a ridge)."""
+    a = np.radians(fold_deg) * (1.0 if valley else -1.0)
+    x, z = np.cos(a), np.sin(a)
+    V = [[-1, 0, 0], [0, 0, 0], [x, 0, z], [-1, 1, 0], [0, 1, 0], [x, 1, z]]
+    return V, [[0, 1, 4, 3], [1, 2, 5, 4]], np.array([[1, 4], [0, 1], [1, 2]])
+
+
+@pytest.mark.parametrize("fold", [5.0, 19.0, 21.0, 60.0, 120.0])
+def test_valley_creases_by_their_fold(fold):
+    V, F, E = folded_plates(fold)
+    assert valley_edges(V, F, E, [], 20.0).tolist() == [fold >= 20.0, False, False]
+    V, F, E = folded_plates(fold, valley=False)  # a ridge: the pressure rounds it, no cable pulls it in
+    assert not valley_edges(V, F, E, [], 20.0).any()
+    V, F, E = folded_plates(fold)
+    assert not valley_edges(V, F, E, [1, 4], 1.0).any()  # an edge between two supports is no cable
+
+
+def test_valley_rule_is_part_of_crease_cables():
+    V, F, E = folded_plates(30.0)
+    common = dict(vertices=V, faces=F, edges=E, forces=np.zeros(3), fixed=[0, 3], keys=list(range(6)), E=5e7,
+                  thickness_max=1e-3, strain_max=0.25, edge_cables=False)
+    assert select_cables(**common)[0].tolist() == []  # off by default: only forces select creases
+    rows, kind = select_cables(crease_angle=20.0, **common)
+    assert rows.tolist() == [0] and kind == ["crease"]
+    assert select_cables(crease_angle=20.0, **dict(common, crease_cables=False))[0].tolist() == []
+    assert select_cables(crease_angle=45.0, **common)[0].tolist() == []
+
+
 def test_settings_are_checked_with_their_key():
     scene = FormworkScene(settings={"materialise": {"edge_cables": [[0, 1, 2]], "crease_cables": False, "cable_sizes": 2}})
     s = MaterialiseSettings.from_scene(scene)
     assert s.edge_cables == [[0, 1, 2]] and s.crease_cables is False and s.cable_sizes == 2
-    for bad in ({"edge_cables": "yes"}, {"cable_sizes": 0}, {"cable_strain": 0.5}, {"cable_safety_factor": 0.5}):
+    assert MaterialiseSettings.from_scene(FormworkScene()).crease_angle is None
+    for bad in ({"edge_cables": "yes"}, {"cable_sizes": 0}, {"cable_strain": 0.5}, {"cable_safety_factor": 0.5},
+                {"crease_angle": 0}, {"crease_angle": 180.0}, {"crease_angle": "20"}, {"crease_angle": True}):
         with pytest.raises(SceneError, match="settings.materialise." + next(iter(bad))):
             MaterialiseSettings.from_scene(FormworkScene(settings={"materialise": bad}))
 
@@ -280,8 +313,6 @@ def test_cross_vault_cables_are_the_free_arches(cross_run):
         F / CATALOGUE[int(c)].working_load(2.5) for F, c in zip(grouped.cable_forces, result.grouped.cords)))
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14 acceptance not reached yet: the fit stops at its iteration limit "
-                                       "above its deviation_tol, and the per-face ladder at its own (not converged)")
 def test_cross_vault_on_four_corners_materialises(cross_run):
     result, report, out, elapsed = cross_run
     grouped = result.grouped.result
@@ -336,3 +367,54 @@ def test_cable_outputs(cross_run):
     m = meshio.read(str(out / "grouped.vtu"))
     assert np.array_equal(m.cells_dict["line"], result.problem.cables)
     assert np.allclose(m.cell_data_dict["cable_force"]["line"], grouped.cable_forces)
+
+
+def test_simulate_reproduces_the_grouped_membrane_and_cables(cross_run):
+    """`grouped.scene.json` (rest membrane, anchors, effects at the grouped pressure, thickness, cords'
+    EA and rest lengths) through `pneuform simulate` lands on the grouped equilibrium; the rest
+    membrane carries the same cables as a mesh attribute."""
+    from compas.datastructures import Mesh
+
+    from compas_pneuform import api
+
+    result, report, out, elapsed = cross_run
+    assert report["files"]["grouped_scene"] == "grouped.scene.json"
+    rest = Mesh.from_json(str(out / "grouped_rest.json"))
+    inflated = Mesh.from_json(str(out / "grouped_inflated.json"))
+    grouped = result.grouped.result
+    cables = rest.attributes["cables"]
+    assert [c["vertices"] for c in cables] == result.problem.cables.tolist()
+    assert [c["rest_length"] for c in cables] == grouped.cable_rest_length.tolist()
+    scene = FormworkScene.from_json(str(out / "grouped.scene.json"))
+    _, cold = api.simulate(scene)
+    assert cold["converged"]  # from the rest shape, as a user runs it
+    # started at the grouped shape, the scene's equilibrium is the grouped one: every load, support,
+    # thickness and cable is in the file
+    scene.settings = {"simulate": {"x0": [inflated.vertex_coordinates(k) for k in rest.vertices()]}}
+    mesh, rep = api.simulate(scene)
+    assert rep["converged"]
+    for k in rest.vertices():
+        assert np.allclose(mesh.vertex_coordinates(k), inflated.vertex_coordinates(k), atol=1e-6), k
+    forces = np.array([c["max_force"] for c in rep["cables"]["cables"]])
+    assert np.allclose(forces, grouped.cable_forces, rtol=1e-6, atol=1e-6 * grouped.cable_forces.max())
+
+
+# -- the paper's parametrisation with crease cables ---------------------------------------------
+
+
+def test_paper_parametrisation_with_valley_cables_meets_the_target():
+    """The bundled creased vault with the paper's degrees of freedom (rest shape = target scaled by r,
+    thickness per face, pressure) misses 0.5 % of the span as a membrane only (0.75 %, docs/results.md);
+    with cables along its two valley creases (``crease_angle`` 20 degrees) it meets it."""
+    data = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
+    scene = FormworkScene.from_json(os.path.join(data, "creased_vault.scene.json"))
+    scene.settings = {"materialise": {"rest": "scaled", "crease_angle": 20.0}}
+    result = run_pipeline(scene)
+    sel = result.materialise.cables
+    keys = [sorted((result.fit.keys[u], result.fit.keys[v])) for u, v in sel.edges]
+    # the two creases of the vault: keys 33, 58, ..., 383 and 41, 66, ..., 391 (14 edges each)
+    creases = [sorted((a + 25 * k, a + 25 * (k + 1))) for a in (33, 41) for k in range(14)]
+    assert sorted(keys) == sorted(creases) and set(sel.kind) == {"crease"}
+    for stage in (result.fit.result, result.materialise.result, result.grouped.result):
+        assert stage.converged, stage.message
+    assert result.grouped.result.max_deviation / result.span <= 0.005

@@ -234,3 +234,19 @@ def test_rest_mesh_keeps_its_dead_concrete_and_rejects_a_bad_one(tmp_path):
     compas.json_dump(mesh, path)
     with pytest.raises(InputError, match="vertex 1 has concrete_load"):
         io.read_mesh(path)
+
+
+def test_rest_mesh_keeps_its_face_thickness_and_rejects_a_bad_one(tmp_path):
+    """A face attribute ``thickness`` (m) survives reading (simulate uses it when the scene gives no
+    per-face list); a non-positive or non-numeric one names the face."""
+    mesh = Mesh.from_vertices_and_faces([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2]])
+    mesh.face_attribute(0, "thickness", 1.2e-3)
+    path = str(tmp_path / "rest.json")
+    compas.json_dump(mesh, path)
+    back = io.read_mesh(path)
+    assert back.face_attribute(0, "thickness") == 1.2e-3 and back.face_attribute(1, "thickness") is None
+    for bad in (0.0, -1e-3, "1mm", float("nan")):
+        mesh.face_attribute(1, "thickness", bad)
+        compas.json_dump(mesh, path)
+        with pytest.raises(InputError, match="face 1 has thickness"):
+            io.read_mesh(path)

@@ -38,10 +38,8 @@ def sphere(n=6):
     return pb, lam, p
 
 
-def test_objective_change_stops_at_the_optimum_of_a_pressurised_sphere():
-    """Only the rest strain c is free (thickness pinned by its bounds, pressure fixed): the optimum
-    c* of the 1-D objective is found independently by bounded scalar minimisation, and it lies
-    within the discretisation error of the analytic 1 / lambda - 1 (see test_materialise)."""
+def sphere_optimum():
+    """:func:`sphere` and the optimum of its 1-D objective in c by bounded scalar minimisation."""
     pb, lam, p = sphere()
     F = len(pb.faces)
 
@@ -50,6 +48,15 @@ def test_objective_change_stops_at_the_optimum_of_a_pressurised_sphere():
 
     ref = scipy.optimize.minimize_scalar(f, bounds=(0.5 * (lam - 1), 2.0 * (lam - 1)), method="bounded",
                                          options={"xatol": 1e-12 * (lam - 1)})
+    return pb, lam, p, ref
+
+
+def test_objective_change_stops_at_the_optimum_of_a_pressurised_sphere():
+    """Only the rest strain c is free (thickness pinned by its bounds, pressure fixed): the optimum
+    c* of the 1-D objective is found independently by bounded scalar minimisation, and it lies
+    within the discretisation error of the analytic 1 / lambda - 1 (see test_materialise)."""
+    pb, lam, p, ref = sphere_optimum()
+    F = len(pb.faces)
     assert abs(ref.x / (lam - 1) - 1) < 0.1  # the discrete optimum is near the analytic one
     res = mt.optimise_grouped(pb, np.zeros(F, dtype=int), group_thickness0=[1.0], strain0=0.5 * (lam - 1),
                               pressure0=p, bounds=(1.0 - 1e-12, 1.0), optimise_pressure=False, maxiter=100,

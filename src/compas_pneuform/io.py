@@ -214,7 +214,7 @@ def _build(data, source):
             vectors[name] = [float(c) for c in value]
         vertices[k] = (xyz, support, vectors)
 
-    faces = {}
+    faces, thickness = {}, {}
     for fkey, fverts in data["face"].items():
         fattr = _mapping(facedata.get(fkey) or facedata.get(str(fkey)), "facedata of face {}".format(fkey), source)
         if not fattr.get("_is_loaded", loaded_default):
@@ -225,6 +225,11 @@ def _build(data, source):
             faces[_key(fkey)] = [_key(v) for v in fverts]
         except ValueError:
             raise InputError("{}: face {!r} must be a list of integer vertex keys, got {!r}".format(source, fkey, fverts)) from None
+        t = fattr.get("thickness", fdefault.get("thickness"))
+        if t is not None:  # a membrane's own thickness per face (m), as the pipeline's *_rest.json carry it
+            if not (isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) and t > 0):
+                raise InputError("{}: face {} has thickness={!r} (must be a positive number, m)".format(source, fkey, t))
+            thickness[_key(fkey)] = float(t)
     attributes = _mapping(data.get("attributes"), "attributes", source)
     # how a rest mesh written by the pipeline carries its concrete (kept only with "concrete")
     concrete = {key: attributes.get(key) for key in ("concrete", "area_load")} if "concrete" in attributes else {}
@@ -232,7 +237,7 @@ def _build(data, source):
             concrete["area_load"], (int, float)) and math.isfinite(concrete["area_load"])):
         raise InputError("{}: attributes concrete={!r}, area_load={!r} (must be 'dead' or 'current' and N/m^2)".format(
             source, concrete.get("concrete"), concrete.get("area_load")))
-    return _assemble(vertices, faces, source, concrete)
+    return _assemble(vertices, faces, source, concrete, thickness)
 
 
 def _read_meshio(path):
@@ -262,7 +267,7 @@ def _read_meshio(path):
     return _assemble(vertices, faces, path)
 
 
-def _assemble(vertices, faces, source, attributes=None):
+def _assemble(vertices, faces, source, attributes=None, thickness=None):
     """Check the mesh (:func:`compas_pneuform.discrete.checks.check_mesh`) and build the Mesh."""
     if not faces:
         raise InputError("{}: mesh has no (loaded) faces".format(source))
@@ -278,8 +283,9 @@ def _assemble(vertices, faces, source, attributes=None):
     mesh.attributes.update(attributes or {})
     for key, (xyz, support, vectors) in vertices.items():
         mesh.add_vertex(key=key, x=xyz[0], y=xyz[1], z=xyz[2], is_support=support, **vectors)
+    thickness = thickness or {}
     for fkey, fverts in faces.items():
-        mesh.add_face(fverts, fkey=fkey)
+        mesh.add_face(fverts, fkey=fkey, **({"thickness": thickness[fkey]} if fkey in thickness else {}))
     return mesh
 
 

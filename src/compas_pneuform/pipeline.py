@@ -30,7 +30,8 @@ thickness mapping), ``objective`` ("surface" | "vertex"), ``optimise_pressure`` 
 ``pressure_bounds`` (relative to the scene's pressure), ``strain_bounds`` (of c = 1/r - 1),
 ``deviation_tol`` (stop once the max deviation is below this fraction of the span), ``tol``
 (relative objective tolerance), ``change_tol`` and ``change_window`` (a stage is converged once its
-objective fell by at most ``change_tol`` over the last ``change_window`` iterations), ``norm`` (exponent P of the power-mean objective of the later
+objective fell by at most ``change_tol`` over the last ``change_window`` iterations),
+``precondition`` (scale each L-BFGS-B stage's variables by their Gauss-Newton diagonal), ``norm`` (exponent P of the power-mean objective of the later
 per-face stages and of the grouped stage; 2 = eq 18's sum of squares throughout), ``norm_maxiter``
 (iterations of each power-mean per-face stage; 0 skips them), ``norm_continuation`` (climb the
 exponent 4, 8, ..., P instead of jumping to P; see :func:`stages`), ``split_collapsed`` (re-split

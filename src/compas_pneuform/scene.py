@@ -81,7 +81,9 @@ class FormworkScene(Data):
     membrane : :class:`compas.datastructures.Mesh`, optional
         The rest (unstressed) membrane for :func:`compas_pneuform.api.simulate`.
     thickness : list of float, optional
-        Per-face membrane thickness (m) in the order of ``membrane.faces()``.
+        Per-face membrane thickness (m) in the order of ``membrane.faces()``; without it ``simulate``
+        takes the membrane's face attributes ``thickness`` (when every face has one), else
+        ``material["thickness"]``.
     materials : int, optional
         Number of distinct membrane materials for materialisation (default 3).
     settings : dict, optional

@@ -11,7 +11,12 @@ Two rules (``settings.materialise``):
   allowed membrane carries over the edge's tributary width at the strain bound,
   ``F > E (upper bound x t0) c_max w``, with ``w`` = (area of the faces beside the edge) / (2 l)
   (the width of :func:`~compas_pneuform.materialise.initial.membrane_forces`) and ``c_max`` the
-  upper bound of ``settings.materialise.strain_bounds``.
+  upper bound of ``settings.materialise.strain_bounds``; and, when ``crease_angle`` is set
+  (degrees; default None: off), every *valley crease* edge: an edge between two faces that fold
+  towards the side the pressure pushes to (the faces' normals) by at least that angle (e.g. 20).
+  A pressurised membrane bulges: it cannot keep a valley without a line force pulling it in,
+  which an arched cable along the valley gives (the restraining cables of restrained pneumatic
+  formwork); a smooth surface's fold per edge shrinks with the mesh, a crease's does not.
 
 Either setting may instead be a list of polylines of vertex keys of the target, e.g.
 ``[[0, 1, 2, 3], [7, 8]]``: each consecutive pair of keys is an edge of the target that becomes
@@ -89,6 +94,48 @@ def free_boundary_edges(faces, edges, fixed):
                     dtype=bool)
 
 
+def face_normals(vertices, faces):
+    """Unit normal (Newell's method) and centroid of each polygon face."""
+    V = np.asarray(vertices, dtype=float)
+    normals, centroids = np.zeros((len(faces), 3)), np.zeros((len(faces), 3))
+    for i, f in enumerate(faces):
+        P = V[list(f)]
+        normals[i] = np.cross(P, np.roll(P, -1, axis=0)).sum(axis=0)
+        centroids[i] = P.mean(axis=0)
+    return normals / np.linalg.norm(normals, axis=1)[:, None], centroids
+
+
+def valley_edges(vertices, faces, edges, fixed, angle):
+    """Mask of the edges between two faces folding towards their normals by at least ``angle``
+    degrees (valley creases on the pressure side), except edges joining two supports.
+
+    Examples
+    --------
+    >>> V = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 1], [2, 1, 1]]
+    >>> valley_edges(V, [[0, 1, 2, 3], [1, 4, 5, 2]], [[1, 2], [0, 1]], [], 30.0).tolist()
+    [True, False]
+    """
+    fe, eid, owner = face_edges([list(f) for f in faces])
+    n, c = face_normals(vertices, faces)
+    count = np.bincount(eid, minlength=len(fe))
+    first = np.full(len(fe), -1)
+    second = np.full(len(fe), -1)
+    for e, f in zip(eid, owner):
+        if first[e] < 0:
+            first[e] = f
+        else:
+            second[e] = f
+    inner = np.flatnonzero((count == 2) & (second >= 0))
+    a, b = first[inner], second[inner]
+    fold = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", n[a], n[b]), -1.0, 1.0)))
+    d = c[b] - c[a]
+    valley = (np.einsum("ij,ij->i", d, n[a]) > 0) & (np.einsum("ij,ij->i", -d, n[b]) > 0) & (fold >= angle)
+    found = {(int(u), int(v)) for (u, v) in fe[inner[valley]]}
+    fixed = set(int(i) for i in np.asarray(fixed).ravel())
+    return np.array([(min(u, v), max(u, v)) in found and not (u in fixed and v in fixed)
+                     for u, v in np.asarray(edges, int)], dtype=bool).reshape(-1)
+
+
 def given_edges(value, name, edges, keys):
     """Mask of the edges named by polylines of vertex keys (see the module docstring)."""
     index = {key: i for i, key in enumerate(keys)}
@@ -111,7 +158,7 @@ def given_edges(value, name, edges, keys):
 
 
 def select_cables(*, vertices, faces, edges, forces, fixed, keys, E, thickness_max, strain_max, edge_cables=True,
-                  crease_cables=True):
+                  crease_cables=True, crease_angle=None):
     """Edges of the fitted network that become cables (see the module docstring).
 
     Parameters
@@ -133,6 +180,9 @@ def select_cables(*, vertices, faces, edges, forces, fixed, keys, E, thickness_m
     strain_max : float
         Upper bound of the membrane strain c.
     edge_cables, crease_cables : bool or list of lists of keys
+    crease_angle : float, optional
+        Fold (degrees) from which a valley edge is a crease (with ``crease_cables`` true); None: no
+        valley rule.
 
     Returns
     -------
@@ -148,7 +198,9 @@ def select_cables(*, vertices, faces, edges, forces, fixed, keys, E, thickness_m
         edge = given_edges(edge_cables, "settings.materialise.edge_cables", edges, keys)
     if isinstance(crease_cables, bool):
         capacity = float(E) * float(thickness_max) * float(strain_max) * tributary_widths(V, faces, edges)
-        crease = (F > capacity) if crease_cables else np.zeros(len(F), bool)
+        crease = F > capacity if crease_cables else np.zeros(len(F), bool)
+        if crease_cables and crease_angle is not None:
+            crease |= valley_edges(V, faces, edges, fixed, float(crease_angle))
     else:
         crease = given_edges(crease_cables, "settings.materialise.crease_cables", edges, keys)
     for j in np.flatnonzero(crease):

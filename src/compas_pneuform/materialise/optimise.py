@@ -11,7 +11,7 @@ import scipy.sparse as sp
 from ..errors import InputError, PneuformError
 from .parameters import ParameterVector
 
-__all__ = ["MaterialiseResult", "objective_change", "optimise", "optimise_grouped"]
+__all__ = ["MaterialiseResult", "gauss_newton_scale", "objective_change", "optimise", "optimise_grouped"]
 
 
 class MaterialiseResult(NamedTuple):
@@ -146,10 +146,50 @@ def _result(problem, tau, c, p, *, offset=None, converged, iterations, nfev, t0,
     )
 
 
+class _Scaled:
+    """The objective of a :class:`ParameterVector` over y = scale * z (elementwise)."""
+
+    def __init__(self, fun, scale):
+        self.fun, self.scale = fun, np.asarray(scale, float)
+
+    def __call__(self, y):
+        f, g = self.fun(np.asarray(y, float) / self.scale)
+        return f, g / self.scale
+
+
+def parameter_groups(fun):
+    """Slices of z of the parameter groups of a :class:`ParameterVector`: thickness, strain,
+    pressure (unless fixed), rest offsets (free rest shape), cable rest lengths (with cables)."""
+    groups = [("thickness", slice(0, fun.nt)), ("strain", slice(fun.nt, fun.nt + 1))]
+    k = fun.nt + 1
+    if not fun.fix_p:
+        groups.append(("pressure", slice(k, k + 1)))
+        k += 1
+    if fun.free_rest:
+        groups.append(("rest_offset", slice(k, k + fun.n_off)))
+        k += fun.n_off
+    if fun.cable_ref is not None:
+        groups.append(("cable_rest_length", slice(k, k + len(fun.cable_ref))))
+    return groups
+
+
+def gauss_newton_scale(fun, z0, probes=16):
+    """Scale of each variable of z: the square root of its Gauss-Newton diagonal
+    (:meth:`ParameterVector.gauss_newton_diagonal`), floored within each parameter group at 1e-2
+    of the group's median, so that L-BFGS-B works on variables of unit curvature."""
+    D, _ = fun.gauss_newton_diagonal(z0, probes=probes)
+    scale = np.ones_like(z0)
+    for name, s in parameter_groups(fun):
+        floor = 1e-2 * float(np.median(D[s]))
+        if floor > 0:  # a group without curvature at z0 (e.g. slack cables) keeps its own scale
+            scale[s] = np.sqrt(np.maximum(D[s], floor))
+    return scale
+
+
 def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
             maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0,
             rest_bound=3.0, norm=2.0, rest_limit=None, cable_rest0=None, cable_strain=None, cable_bounds=(-1.0, 4.0),
-            change_tol=0.0, change_window=10):
+            change_tol=0.0, change_window=10, precondition=False):
     t_start = time.perf_counter()
     if cable_rest0 is None and len(problem.cables):
         cable_rest0 = problem.cable_rest_length
@@ -174,6 +214,8 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         z0.append(np.zeros(len(fun.cable_ref)))
         bnds += [tuple(map(float, cable_bounds))] * len(fun.cable_ref)
     z0 = np.concatenate(z0)
+    lo_b, hi_b = np.array([b[0] for b in bnds], float), np.array([b[1] for b in bnds], float)
+    scale = gauss_newton_scale(fun, z0) if precondition else np.ones_like(z0)
 
     stop = {"criterion": None, "message": None}
 
@@ -192,20 +234,31 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
 
     # L-BFGS-B can stall where the FEM has no equilibrium along a line search; then it is restarted
     # (fresh curvature memory) from the best point, while that still pays (> 0.1 % per restart)
-    remaining, start = int(maxiter), z0
-    for _ in range(5):
-        before = fun.best[0]
-        opt = scipy.optimize.minimize(
-            fun, start, jac=True, method="L-BFGS-B", bounds=bnds, callback=cb,
-            options={"maxiter": max(remaining, 1), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
-        )
-        remaining -= max(int(opt.nit), 1)
-        if stop["criterion"] is not None or remaining <= 0 or opt.status == 1 or fun.best[1] is None:
-            break
-        if not fun.best[0] < (1.0 - 1e-3) * before:
-            break
-        start = fun.best[1]
-    z = fun.best[1] if fun.best[1] is not None else opt.x
+    def run(scale, start, remaining):
+        fy = _Scaled(fun, scale)
+        ybnds = list(zip(lo_b * scale, hi_b * scale))
+        for _ in range(5):
+            before = fun.best[0]
+            opt = scipy.optimize.minimize(
+                fy, np.clip(start * scale, lo_b * scale, hi_b * scale), jac=True, method="L-BFGS-B", bounds=ybnds,
+                callback=cb, options={"maxiter": max(remaining, 1), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
+            )
+            remaining -= max(int(opt.nit), 1)
+            if stop["criterion"] is not None or remaining <= 0 or opt.status == 1 or fun.best[1] is None:
+                break
+            if not fun.best[0] < (1.0 - 1e-3) * before:
+                break
+            start = fun.best[1]
+        return opt, remaining
+
+    opt, remaining = run(scale, z0, int(maxiter))
+    if precondition and stop["criterion"] is None and remaining > 0 and len(fun.history) < max(int(change_window), 2):
+        # the scaled stage ended on L-BFGS-B's own test before one change window: the scaling did
+        # not suit this start (seen as a stop after 2 iterations at the initial deviation); the
+        # stage goes on unscaled from its best point
+        scale = np.ones_like(z0)
+        opt, remaining = run(scale, z0 if fun.best[1] is None else fun.best[1], remaining)
+    z = fun.best[1] if fun.best[1] is not None else opt.x / scale
     tau, c, p, offset = fun.split(z)
     if stop["criterion"] is None and fun.best_dev <= deviation_tol:  # reached in the last line search
         stop.update(criterion="deviation", message="max deviation {:.3g} m <= deviation_tol".format(fun.best_dev))
@@ -302,6 +355,7 @@ def optimise(
     cable_bounds=(-1.0, 4.0),
     change_tol=0.0,
     change_window=10,
+    precondition=False,
 ):
     """Optimise the relative thickness per face, the rest scale r and the pressure p (eq 18).
 
@@ -366,6 +420,12 @@ def optimise(
         (:func:`objective_change`); 0 (default) leaves only L-BFGS-B's own tests.
     change_window : int
         Iterations of the window of ``change_tol``.
+    precondition : bool
+        Adjoint only: L-BFGS-B works on ``y = s * z``, each variable of z scaled by the square root
+        of its Gauss-Newton diagonal at the start (:func:`gauss_newton_scale`: 16 random adjoint
+        probes of the data term, the smoothing terms exactly), so that every variable starts with
+        a curvature of about one. The optimum is that of z; only the path to it changes (and
+        L-BFGS-B's projected-gradient test ``gtol`` applies to the gradient w.r.t. y).
 
     Returns
     -------
@@ -387,7 +447,8 @@ def optimise(
                        free_rest=free_rest, deviation_tol=deviation_tol, rest_bound=rest_bound, norm=norm,
                        rest_limit=rest_limit,
                        offset0=offset0, cable_rest0=cable_rest0, cable_strain=cable_strain, cable_bounds=cable_bounds,
-                       change_tol=float(change_tol), change_window=int(change_window))
+                       change_tol=float(change_tol), change_window=int(change_window),
+                       precondition=bool(precondition))
     if method == "ga":
         return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
                    fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,
@@ -420,6 +481,7 @@ def optimise_grouped(
     cable_bounds=(-1.0, 4.0),
     change_tol=0.0,
     change_window=10,
+    precondition=False,
 ):
     """Re-optimise k group thicknesses, r and p with the face-to-group assignment fixed.
 
@@ -436,7 +498,7 @@ def optimise_grouped(
         Start relative thickness of each group.
     strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest,
     rest_bound, rest_limit, deviation_tol, norm, callback, cable_rest0, cable_strain, cable_bounds, change_tol,
-    change_window
+    change_window, precondition
         As in :func:`optimise`.
     offset0 : array_like (N, 3), optional
         Start rest offset (m) with ``free_rest`` (e.g. the ungrouped result's ``rest_offset``).
@@ -460,4 +522,4 @@ def optimise_grouped(
                    labels=labels, free_rest=free_rest, offset0=offset0, deviation_tol=deviation_tol,
                    rest_bound=rest_bound, norm=norm, rest_limit=rest_limit, cable_rest0=cable_rest0,
                    cable_strain=cable_strain, cable_bounds=cable_bounds, change_tol=float(change_tol),
-                   change_window=int(change_window))
+                   change_window=int(change_window), precondition=bool(precondition))

@@ -52,6 +52,43 @@ class ParameterVector:
         offset = z[self.nz : self.nz + self.n_off].reshape(-1, 3) * self.offset_scale if self.free_rest else None
         return tau, c, p, offset
 
+    def chain(self, g_tau, g_strain, g_pressure, g_rest, g_cable):
+        """A gradient w.r.t. the model parameters (as :meth:`MaterialiseProblem.evaluate`'s) as one w.r.t. z."""
+        g = [self.M.T @ g_tau, [g_strain * self.c0]]
+        if not self.fix_p:
+            g.append([g_pressure * self.p0])
+        if self.free_rest:
+            g.append(np.asarray(g_rest).ravel() * self.offset_scale)
+        if self.cable_ref is not None:
+            g.append(-np.asarray(g_cable) * self.cable_scale)
+        return np.concatenate(g)
+
+    def gauss_newton_diagonal(self, z, probes=16, seed=0):
+        """Estimate of the diagonal of the Gauss-Newton matrix of the (scaled) objective w.r.t. z.
+
+        The data term's from random probes at z
+        (:meth:`~compas_pneuform.materialise.problem.MaterialiseProblem.gauss_newton_probes`), plus
+        the exact diagonals of the two smoothing terms (thickness and rest offsets); the taut
+        penalty and the cable-force term are not in it. Evaluates the objective and gradient at z
+        first (one evaluation). Returns the diagonal (nz,) and (f, g) of z.
+        """
+        nfail = self.nfail
+        f, g = self(z)
+        if self.nfail != nfail:
+            raise PneuformError("materialise: no equilibrium at the point of the Gauss-Newton diagonal")
+        tau, c, p, offset = self.split(z)
+        D = np.zeros_like(g)
+        for probe in self.pb.gauss_newton_probes(c, p, rest=self.free_rest, norm=self.norm, probes=probes, seed=seed):
+            D += self.chain(*probe) ** 2
+        D /= max(int(probes), 1)
+        LM = (self.pb.L @ self.M).tocsc() if hasattr(self.M, "tocsc") else self.pb.L @ self.M
+        D[: self.nt] += 2.0 * self.pb.smoothing * np.asarray(LM.multiply(LM).sum(axis=0)).ravel()
+        if self.free_rest:
+            Lv = self.pb.Lv.tocsc()
+            col = np.asarray(Lv.multiply(Lv).sum(axis=0)).ravel()
+            D[self.nz : self.nz + self.n_off] += 2.0 * self.pb.rest_smoothing * np.repeat(col, 3)
+        return D * self.f_scale, (f, g)
+
     def cable_rest_length(self, z):
         """Rest lengths of the cables (m) of z, or None without cables."""
         if self.cable_ref is None:
@@ -79,14 +116,8 @@ class ParameterVector:
             return f0 + float(g0 @ dz) + mu * float(dz @ dz), g0 + 2.0 * mu * dz
         if self.f_scale is None:
             self.f_scale = 1.0 / max(ev.objective, 1e-300)
-        g = [self.M.T @ ev.grad_thickness, [ev.grad_strain * self.c0]]
-        if not self.fix_p:
-            g.append([ev.grad_pressure * self.p0])
-        if self.free_rest:
-            g.append(ev.grad_rest.ravel() * self.offset_scale)
-        if self.cable_ref is not None:
-            g.append(-ev.grad_cable_rest_length * self.cable_scale)
-        g = np.concatenate(g) * self.f_scale
+        g = self.chain(ev.grad_thickness, ev.grad_strain, ev.grad_pressure, ev.grad_rest,
+                       ev.grad_cable_rest_length) * self.f_scale
         f = ev.objective * self.f_scale
         self.last = (f, g, np.array(z, dtype=float))
         self.last_f = ev.objective

@@ -536,6 +536,54 @@ class MaterialiseProblem:
         du = np.where(on, 2.0 * w * u / np.where(on, F, 1.0), 0.0)  # d value / d N
         return w * float(u @ u), du[:, None] * dN_dx1, du * dN_dl0
 
+    def _pullback(self, rhs, sens, strain, pressure, rest):
+        """Derivatives (thickness (F,), strain c, pressure, rest offsets (N, 3) or None, cable rest
+        lengths (m,) or None) of the linear functional ``rhs . X`` of the equilibrium X, through
+        one adjoint solve K^T lam = rhs with the factor of the last converged tangent and the
+        residual sensitivities ``sens`` at X."""
+        lam = np.asarray(self.model.adjoint(rhs), dtype=float).ravel()
+        g_tau = -self.t0 * (self.P.T @ (sens["thickness"].T @ lam))
+        r = 1.0 / (1.0 + strain)
+        g_strain = -float(lam @ (sens["rest_vertices"] @ self.d_rest_dr)) * (-(r**2))
+        g_p = -float(lam @ np.asarray(sens["pressure"]).ravel()) if pressure else 0.0
+        g_rest = -(sens["rest_vertices"].T @ lam).reshape(-1, 3) if rest else None
+        g_cable = -np.asarray(sens["cable_rest_length"].T @ lam).ravel() if len(self.cables) else None
+        return np.asarray(g_tau).ravel(), g_strain, g_p, g_rest, g_cable
+
+    def gauss_newton_probes(self, strain, pressure, *, rest, norm=2.0, probes=16, seed=0):
+        """Random probes of the Gauss-Newton matrix of the data term at the last evaluation.
+
+        With u_i = d_i / h the scaled distances of the free target vertices at the equilibrium of
+        the last :meth:`evaluate` with ``gradient`` (whose ``strain``, ``pressure`` and whether the
+        rest shape is free, ``rest``, are passed again), J = du / dtheta and W the weights of the
+        power mean (:func:`power_mean_squared`; W = I for ``norm`` 2), the data term's
+        Gauss-Newton matrix is 2 J^T W J. Each probe is ``sqrt(2) J^T W^(1/2) w`` for a random
+        w of +-1 entries (one adjoint solve with the factor at hand): the mean of its elementwise
+        square over the probes is an unbiased estimate of the diagonal of 2 J^T W J (Hutchinson).
+
+        Returns
+        -------
+        list of tuple
+            One ``(thickness (F,), strain, pressure, rest offsets (N, 3) or None, cable rest
+            lengths (m,) or None)`` per probe, as :meth:`evaluate`'s gradients.
+        """
+        X, sens = getattr(self, "_sens", (None, None))
+        if X is None or X is not self._x:  # the factor and sensitivities must be those of the last equilibrium
+            raise InputError("materialise: gauss_newton_probes needs the last equilibrium evaluated with its gradient")
+        S, d = self.deviation(X)
+        diff = (X[: self.n] - S)[self.measured]
+        dm = d[self.measured]
+        normal = np.where(dm[:, None] > 0, diff / np.where(dm > 0, dm, 1.0)[:, None], 0.0)
+        _, wdata = power_mean_squared(dm / self.h, norm)
+        a = np.sqrt(2.0 * wdata) / self.h
+        rng = np.random.default_rng(seed)
+        out = []
+        for _ in range(int(probes)):
+            rhs = np.zeros_like(X)
+            rhs[: self.n][self.measured] = (a * rng.choice([-1.0, 1.0], size=len(a)))[:, None] * normal
+            out.append(self._pullback(rhs, sens, strain, pressure, rest))
+        return out
+
     def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None, norm=2.0, cable_rest_length=None):
         """Objective of eq 18 and, with ``gradient``, its adjoint gradient.
 
@@ -598,21 +646,17 @@ class MaterialiseProblem:
         if taut is not None:
             wt = self.taut_weight * int(self.measured.sum())
             rhs += wt * taut["x"]
-        lam = np.asarray(self.model.adjoint(rhs), dtype=float).ravel()
         sens = self.model.sensitivities(X, **self.loads(tau, pressure, l0))
-        g_tau = -self.t0 * (self.P.T @ (sens["thickness"].T @ lam)) + 2.0 * self.smoothing * (self.L.T @ Lt)
+        self._sens = (X, sens)  # of the equilibrium X = self._x (and its factor), for gauss_newton_probes
+        g_tau, g_strain, g_p, g_rest, g_cable = self._pullback(rhs, sens, strain, pressure, offset is not None)
+        g_tau = g_tau + 2.0 * self.smoothing * (self.L.T @ Lt)
         r = 1.0 / (1.0 + strain)
-        g_strain = -float(lam @ (sens["rest_vertices"] @ self.d_rest_dr)) * (-(r**2))
-        g_p = -float(lam @ np.asarray(sens["pressure"]).ravel()) if pressure else 0.0
-        g_rest = None
         if offset is not None:
-            g_rest = -(sens["rest_vertices"].T @ lam).reshape(-1, 3)
             g_rest = g_rest + 2.0 * self.rest_smoothing / self.h * (self.Lv.T @ Lo)
         if taut is not None:  # the penalty's own dependence on the rest shape (thickness, p: none)
             g_strain += wt * float(taut["rest_vertices"].ravel() @ self.d_rest_dr) * (-(r**2))
             if g_rest is not None:
                 g_rest = g_rest + wt * taut["rest_vertices"]
-        g_cable = -np.asarray(sens["cable_rest_length"].T @ lam).ravel() if len(self.cables) else None
         if force_term is not None:
             g_cable = g_cable + force_term[2]
         return Evaluation(f, np.asarray(g_tau).ravel(), g_strain, g_p, X, d, res, g_rest, g_cable)

@@ -168,12 +168,16 @@ def simulate_stage(scene):
     fixed = np.array(sorted(index[k] for k in scene.fixed_keys(membrane)), dtype=int)
     tri = triangulate(vertices, faces, scheme="shorter diagonal")
     triangles, owner = tri.triangles, tri.face
+    written = [membrane.face_attribute(f, "thickness") for f in membrane.faces()]
     if scene.thickness is not None:
         face_thickness = np.asarray(scene.thickness, dtype=float)
+    elif all(isinstance(t, (int, float)) and not isinstance(t, bool) for t in written):
+        face_thickness = np.asarray(written, dtype=float)  # the rest membrane's own (a pipeline's *_rest.json)
     elif "thickness" in material:
         face_thickness = np.full(len(faces), float(material["thickness"]))
     else:
-        raise SceneError("thickness: give per-face \"thickness\" or material.thickness (m)")
+        raise SceneError("thickness: give per-face \"thickness\", a \"thickness\" attribute on every face of the "
+                         "membrane or material.thickness (m)")
     # supports of a rest membrane written by the pipeline are held at their "anchor" (m), others where they are
     anchors = [membrane.vertex_attribute(keys[i], "anchor") for i in fixed]
     fixed_positions = np.array([np.asarray(a, dtype=float) * scale if a is not None else vertices[i]
@@ -249,7 +253,7 @@ def hybrid_cables(fit, settings, mat):
                                fixed=fit.fixed, keys=fit.keys, E=mat["E"],
                                thickness_max=float(settings.bounds[1]) * mat["thickness"],
                                strain_max=float(settings.strain_bounds[1]), edge_cables=settings.edge_cables,
-                               crease_cables=settings.crease_cables)
+                               crease_cables=settings.crease_cables, crease_angle=settings.crease_angle)
     if not len(rows):
         return None
     return size_cables(rows, kind, vertices=fit.vertices, edges=fit.edges, forces=fit.forces,
@@ -293,7 +297,8 @@ def materialise_stage(fit, settings, mat, say):
            "rest_limit": float(settings.rest_bound) * init.strain * problem.h,
            "pressure_bounds": pressure_bounds if scene.pressure else None,
            "bounds": bounds, "optimise_pressure": settings.optimise_pressure, "tol": settings.tol,
-           "change_tol": float(settings.change_tol), "change_window": int(settings.change_window)}
+           "change_tol": float(settings.change_tol), "change_window": int(settings.change_window),
+           "precondition": bool(settings.precondition)}
     if cables is not None:  # the scale of each cable's rest-length variable: its working strain at the start
         bkw["cable_strain"] = np.maximum(cables.forces / cables.EA, 1e-4)
     say.begin("initial")

@@ -10,6 +10,7 @@ import numpy as np
 from compas.datastructures import Mesh
 
 from .. import io
+from ..constants import STANDARD_MEMBRANE
 from .. import plotting
 from . import report
 from .units import report_in_units
@@ -17,7 +18,8 @@ from .units import report_in_units
 #: Names of the tension-field states (0, 1, 2) in the meshes.
 STATES = ("taut", "wrinkled", "slack")
 
-__all__ = ["fit_mesh", "simulate_mesh", "membrane_mesh", "pipeline_meshes", "write_pipeline", "write_failure", "write_stage"]
+__all__ = ["fit_mesh", "simulate_mesh", "membrane_mesh", "pipeline_meshes", "grouped_scene", "write_pipeline",
+           "write_failure", "write_stage"]
 
 
 def fit_mesh(stage):
@@ -106,6 +108,33 @@ def membrane_mesh(problem, positions, res, keys, deviation=None, field=None):
     return mesh
 
 
+def rest_cables(problem, res):
+    """The cables of ``res`` on the rest membrane's vertex keys: ``vertices``, ``EA`` (N), ``rest_length`` (m)."""
+    if not len(problem.cables) or res.cable_rest_length is None:
+        return []
+    EA = np.broadcast_to(np.asarray(res.cable_EA, dtype=float), (len(problem.cables),))
+    return [{"vertices": [int(u), int(v)], "EA": float(EA[j]), "rest_length": float(res.cable_rest_length[j])}
+            for j, (u, v) in enumerate(problem.cables)]
+
+
+def grouped_scene(result, membrane="grouped_rest.json"):
+    """A scene for ``pneuform simulate`` that reproduces the grouped membrane (+ cables).
+
+    The rest membrane ``membrane`` (the file name, next to the scene; its faces carry their
+    thickness, m), supports held at their anchors (``"supports": "mesh"``), the scene's effects at
+    the grouped pressure (Pa), the material and the cables with their cords' EA (N) and rest lengths
+    (in the scene's units, as the rest membrane's coordinates).
+    """
+    scene, problem, grp = result.scene, result.problem, result.grouped.result
+    effects = [dict(e, pressure=float(grp.pressure)) if e.get("type") == "pressure" else dict(e) for e in scene.effects]
+    material = dict(STANDARD_MEMBRANE, **(scene.material or {}))
+    cables = [dict(c, rest_length=c["rest_length"] / scene.length_scale) for c in rest_cables(problem, grp)]
+    data = {"membrane": membrane, "supports": "mesh", "effects": effects, "material": material, "cables": cables}
+    if scene.units is not None:
+        data["units"] = scene.units
+    return data
+
+
 def pipeline_meshes(result):
     """The meshes of a pipeline result by file stem: ``fit``, ``materialise_rest``,
     ``materialise_inflated``, ``grouped_rest``, ``grouped_inflated``."""
@@ -115,6 +144,7 @@ def pipeline_meshes(result):
     for tag, res in (("materialise", result.materialise.result), ("grouped", result.grouped.result)):
         field = fields.get(tag)
         meshes[tag + "_rest"] = membrane_mesh(problem, res.rest_vertices, res, keys, field=field)
+        meshes[tag + "_rest"].attributes["cables"] = rest_cables(problem, res)  # hybrid: its cables (m, N)
         meshes[tag + "_inflated"] = membrane_mesh(problem, res.vertices, res, keys, deviation=problem.distance_all(res.vertices),
                                                   field=field)
     return meshes
@@ -209,6 +239,8 @@ def write_pipeline(result, outdir):
     write_vtu(path("grouped.vtu"), result.problem, grp, result.problem.distance_all(grp.vertices),
               scale=result.scene.length_scale, field=(result.fields or {}).get("grouped"))
     files["vtu"] = "grouped.vtu"
+    io.write_json_atomic(grouped_scene(result, files["grouped_rest"]), path("grouped.scene.json"), inputs=inputs)
+    files["grouped_scene"] = "grouped.scene.json"
     io.write_json_atomic(result.cables.to_data(result.fit.keys), path("cables.json"), inputs=inputs)
     files["cables"] = "cables.json"
     records = report.hybrid_cable_records(result)

@@ -127,7 +127,9 @@ def group_stage(mstage, k, settings, say, target=None):
         d_before = float(problem.surface_deviation(before.vertices).max())
     except PneuformError:  # the grouped membrane at the ungrouped r, p has no equilibrium
         d_before = None
-    gkw = dict(maxiter=settings.grouped_maxiter, norm=norm, **bkw)
+    # the preconditioner serves the per-face stages only: on two real designs (compas_tna cross vault
+    # on 4 corners, RhinoVAULT lips) the preconditioned grouped stage ended above the unscaled one
+    gkw = dict(maxiter=settings.grouped_maxiter, norm=norm, **dict(bkw, precondition=False))
 
     def grouped(res, P):
         if res is None:

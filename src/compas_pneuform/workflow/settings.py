@@ -118,13 +118,17 @@ class MaterialiseSettings(Settings):
     ``tol``): a stage is converged once its best objective fell by at most ``change_tol`` of its
     value over the last ``change_window`` iterations (0 switches the test off). A stage that
     reaches its iteration limit (``maxiter``, ``norm_maxiter``, ``grouped_maxiter``) first is not
-    converged (docs/method.md, "Stopping criterion").
+    converged (docs/method.md, "Stopping criterion"). ``precondition`` (default true): each
+    per-face L-BFGS-B stage (the eq 18 stage and the rungs of the exponent ladder; not the grouped
+    stage) scales its variables by the square root of their Gauss-Newton diagonal at its start
+    (docs/method.md, "Preconditioning"; false: the unscaled variables of earlier versions).
 
     Hybrid materialisation (membrane + cables, :mod:`compas_pneuform.materialise.hybrid`):
     ``edge_cables`` (true: every free boundary edge is a cable) and ``crease_cables`` (true: every
     edge whose fitted force exceeds what the thickest membrane carries over its tributary width at
-    the upper strain bound), each either a flag or a list of polylines of vertex keys of the target
-    (each consecutive pair an edge that becomes a cable; ``[]`` none); ``cable_sizes`` the number
+    the upper strain bound, and, when ``crease_angle`` is set (degrees; default None: off), every
+    valley crease folding by at least that angle towards the pressure side), each either a flag or
+    a list of polylines of vertex keys of the target (each consecutive pair an edge that becomes a cable; ``[]`` none); ``cable_sizes`` the number
     of standard cord sizes of the grouped stage; ``cable_strain`` the working strain at which a
     cable's initial cord carries its fitted force; ``cable_safety_factor`` the working load of a
     cord as its minimum breaking force / this factor (:mod:`compas_pneuform.materialise.catalogue`);
@@ -160,6 +164,7 @@ class MaterialiseSettings(Settings):
 
     edge_cables: object = True
     crease_cables: object = True
+    crease_angle: object = None
     cable_sizes: int = 3
     cable_strain: float = 0.005
     cable_safety_factor: float = 2.5
@@ -168,6 +173,7 @@ class MaterialiseSettings(Settings):
     taut_pretension: float = 1.0e4
     change_tol: float = 1e-3
     change_window: int = 10
+    precondition: bool = True
 
     def validate(self):
         if not self.target_ratio > 0:
@@ -178,6 +184,11 @@ class MaterialiseSettings(Settings):
             if not isinstance(value, (bool, list, tuple)):
                 raise SceneError("settings.materialise.{}: expected true, false or a list of polylines of vertex keys, "
                                  "got {!r}".format(key, value))
+        if self.crease_angle is not None and not (isinstance(self.crease_angle, (int, float))
+                                                  and not isinstance(self.crease_angle, bool)
+                                                  and 0 < self.crease_angle < 180):
+            raise SceneError("settings.materialise.crease_angle: expected a fold in degrees in (0, 180), got {!r}".format(
+                self.crease_angle))
         if self.cable_sizes < 1:
             raise SceneError("settings.materialise.cable_sizes: expected at least 1, got {}".format(self.cable_sizes))
         if not 0 < self.cable_strain < 0.1:

@@ -98,6 +98,8 @@ def mesh_in_units(mesh, scene):
                 mesh.vertex_attribute(key, name, [c / scale for c in value])
             elif value is not None:
                 mesh.vertex_attribute(key, name, _divide(value, scale))
+    for cable in mesh.attributes.get("cables") or []:
+        cable["rest_length"] = cable["rest_length"] / scale
     for edge in mesh.edges():
         length = mesh.edge_attribute(edge, "length")
         if length is not None:
