@@ -58,9 +58,10 @@ def test_required_cord_is_the_thinnest_that_carries_the_force():
 
 
 def test_rest_length_reproduces_the_force_of_the_fem_cable():
-    # one cable between two fixed points 2 m apart: the C++ element's force at the computed rest length
+    # one cable between two fixed points 2 m apart: the C++ element's force at the computed rest length,
+    # above the smoothing band of the slack/taut transition (Green-Lagrange strain 1e-5) and inside it
     length, EA = 2.0, 2.9e6
-    for F in (0.0, 5.0e3, 60.0e3):
+    for F in (0.0, 5.0e3, 60.0e3, 0.3, 14.5, 28.7, 29.5):
         l0 = float(rest_length_for_force(length, F, EA))
         model = MembraneModel(rest_vertices=[[0, 0, 0], [length, 0, 0]], triangles=None, fixed=[0, 1], E=1.0, nu=0.0,
                               cables=[[0, 1]])
@@ -397,6 +398,42 @@ def test_simulate_reproduces_the_grouped_membrane_and_cables(cross_run):
         assert np.allclose(mesh.vertex_coordinates(k), inflated.vertex_coordinates(k), atol=1e-6), k
     forces = np.array([c["max_force"] for c in rep["cables"]["cables"]])
     assert np.allclose(forces, grouped.cable_forces, rtol=1e-6, atol=1e-6 * grouped.cable_forces.max())
+
+
+def test_cords_are_rechosen_for_the_grouped_forces(cross_run):
+    """A grouped result whose cables all have the strongest cord gets the cords its own forces need,
+    with rest lengths re-cut so that the equilibrium (positions, forces) stays as it was."""
+    from compas_pneuform.workflow.grouped import recut_cables
+
+    result = cross_run[0]
+    problem, grouped, settings = result.problem, result.grouped.result, result.settings
+    before = problem.cable_EA.copy()
+    length = grouped.cable_rest_length * (1.0 + grouped.cable_strain)
+    thick = np.full(len(length), CATALOGUE[-1].EA)
+    problem.set_cable_EA(thick)
+    try:
+        l0 = rest_length_for_force(length, grouped.cable_forces, thick)
+        ev = problem.evaluate(grouped.relative_thickness, grouped.strain, grouped.pressure, offset=grouped.rest_offset,
+                              gradient=False, x0=grouped.vertices, cable_rest_length=l0)
+        strongest = grouped._replace(vertices=ev.vertices.copy(), cable_EA=thick, cable_rest_length=l0,
+                                     cable_forces=np.asarray(ev.fem.cable_forces, float).copy(),
+                                     cable_strain=np.asarray(ev.fem.cable_strain, float).copy())
+        said = []
+        res, cords = recut_cables(problem, strongest, np.full(len(l0), len(CATALOGUE) - 1), settings,
+                                  lambda stage, message: said.append(message))
+        EA = problem.cable_EA.copy()
+    finally:
+        problem.set_cable_EA(before)
+    assert said and said[0].startswith("cords re-chosen for the grouped forces")
+    assert np.max(np.abs(res.vertices - grouped.vertices)) <= 1e-6 * problem.h
+    assert np.allclose(res.cable_forces, grouped.cable_forces, rtol=1e-6, atol=1e-6 * grouped.cable_forces.max())
+    assert np.array_equal(res.cable_EA, EA) and np.array_equal(EA, [CATALOGUE[int(c)].EA for c in cords])
+    sf, strain = float(settings.cable_safety_factor), float(settings.cable_strain)
+    for F, c in zip(res.cable_forces, cords):  # each cord carries its force, unless none in the catalogue does
+        cord = CATALOGUE[int(c)]
+        assert (F <= cord.working_load(sf) * (1 + 1e-9) and F <= cord.EA * strain * (1 + 1e-9)) or int(c) == len(CATALOGUE) - 1
+    assert len(set(cords.tolist())) <= settings.cable_sizes
+    assert np.any(cords != len(CATALOGUE) - 1)  # this vault's cables need less than the strongest cord
 
 
 # -- the paper's parametrisation with crease cables ---------------------------------------------

@@ -152,9 +152,13 @@ def group_cords(required, lengths, k, catalogue=CATALOGUE):
 def rest_length_for_force(length, force, EA):
     """Rest length l0 (m) at which a cable of the FEM law carries ``force`` (N) at ``length`` (m).
 
-    The law (:mod:`compas_pneuform.fem.membrane`) is ``N = EA e l / l0`` with the Green-Lagrange
-    strain ``e = (l^2 - l0^2) / (2 l0^2)``; with u = l0 / l this is ``N / EA = (1 - u^2) / (2 u^3)``,
-    decreasing in u, solved by Newton's method from the first-order root u = 1 / (1 + N / EA).
+    The law (:func:`~compas_pneuform.materialise.problem.cable_force_partials`, cpp/core/cable.hpp)
+    is ``N = EA s(e) l / l0`` with the Green-Lagrange strain ``e = (l^2 - l0^2) / (2 l0^2)`` and
+    s(e) = e above the smoothing band (e >= 1e-5), smoothed inside it, 0 for e <= 0. Above the band,
+    with u = l0 / l, ``N / EA = (1 - u^2) / (2 u^3)``, decreasing in u, is solved by Newton's method
+    from the first-order root u = 1 / (1 + N / EA); inside it, where that root's strain e* falls,
+    the root of the smoothed law lies in [e*, e* + 1e-5] (e - 1e-5 <= s(e) <= e) and is found by
+    bisection to round-off. A force of 0 gives l0 = l.
 
     Examples
     --------
@@ -163,6 +167,8 @@ def rest_length_for_force(length, force, EA):
     >>> bool(abs(1.0e5 * e / l0 - 1.0e3) < 1e-9)
     True
     """
+    from .problem import CABLE_BAND, cable_force_partials
+
     l = np.asarray(length, dtype=float)
     s = np.asarray(force, dtype=float) / np.asarray(EA, dtype=float)
     if np.any(~np.isfinite(s)) or np.any(s < 0) or np.any(~(l > 0)):
@@ -175,4 +181,19 @@ def rest_length_for_force(length, force, EA):
         u = u - step
         if np.all(np.abs(step) <= 1e-15):
             break
+    e = 0.5 * (1.0 / (u * u) - 1.0)
+    band = (s > 0) & (e < CABLE_BAND)
+    if np.any(band):
+        sb = np.broadcast_to(s, u.shape)[band]
+        lo, hi = e[band], e[band] + CABLE_BAND
+        ones = np.ones(len(sb))
+        x1 = np.zeros((len(sb), 3))
+        x1[:, 0] = 1.0
+        for _ in range(64):
+            mid = 0.5 * (lo + hi)
+            N = cable_force_partials(np.zeros((len(sb), 3)), x1, ones, 1.0 / np.sqrt(1.0 + 2.0 * mid))[0]
+            low = N < sb
+            lo, hi = np.where(low, mid, lo), np.where(low, hi, mid)
+        u = np.array(u, dtype=float)
+        u[band] = 1.0 / np.sqrt(1.0 + lo + hi)
     return u * l

@@ -17,32 +17,76 @@ from .continuation import exponents
 from .continuation import ladder
 from .stages import GroupStage
 
-__all__ = ["group_cables", "group_stage", "needs_ladder"]
+__all__ = ["choose_cords", "group_cables", "group_stage", "needs_ladder", "recut_cables"]
 
 
-def group_cables(problem, opt, settings, bkw):
-    """The cables of the per-face result ``opt`` in ``settings.cable_sizes`` standard cords.
+def choose_cords(res, settings):
+    """Cords for the cable forces of the materialisation result ``res``.
 
-    Each cable needs the thinnest cord that carries its force at ``opt`` within the working load
-    and working strain (a cable slack at ``opt`` needs the thinnest); the required sizes are grouped into
-    ``cable_sizes`` cords (:func:`~compas_pneuform.materialise.catalogue.group_cords`). The
-    problem's EA becomes the cords', and each rest length is re-cut so that the cable carries the
-    same force at its current length (:func:`~compas_pneuform.materialise.catalogue.rest_length_for_force`):
-    the equilibrium of ``opt`` is the grouped stage's start. Returns the cord of each cable, or
-    None without cables; ``bkw`` gets the new scales of the rest-length variables.
+    Each cable needs the thinnest cord that carries its force within the working load and working
+    strain (a slack cable needs the thinnest); the required sizes are grouped into
+    ``settings.cable_sizes`` cords (:func:`~compas_pneuform.materialise.catalogue.group_cords`).
+    Returns the catalogue index of each cable's cord, their EA (N) and the rest lengths (m) at
+    which each cable carries its force of ``res`` at its length of ``res`` with its new cord
+    (:func:`~compas_pneuform.materialise.catalogue.rest_length_for_force`): with these the
+    equilibrium of ``res`` stays an equilibrium.
     """
-    if opt.cable_forces is None:
-        return None
-    F = np.asarray(opt.cable_forces, dtype=float)
-    length = opt.cable_rest_length * (1.0 + opt.cable_strain)
+    F = np.asarray(res.cable_forces, dtype=float)
+    length = res.cable_rest_length * (1.0 + res.cable_strain)
     strain, sf = float(settings.cable_strain), float(settings.cable_safety_factor)
     need = [required_cord(f, strain=strain, safety_factor=sf) for f in F]
     cords = group_cords(need, length, int(settings.cable_sizes))
     EA = np.array([CATALOGUE[i].EA for i in cords])
+    return cords, EA, rest_length_for_force(length, F, EA)
+
+
+def group_cables(problem, opt, settings, bkw):
+    """The cables of the per-face result ``opt`` in ``settings.cable_sizes`` standard cords
+    (:func:`choose_cords`). The problem's EA becomes the cords' and its rest lengths are re-cut, so
+    that the equilibrium of ``opt`` is the grouped stage's start. Returns the cord of each cable, or
+    None without cables; ``bkw`` gets the new scales of the rest-length variables.
+    """
+    if opt.cable_forces is None:
+        return None
+    cords, EA, l0 = choose_cords(opt, settings)
     problem.set_cable_EA(EA)
-    problem.cable_rest_length = rest_length_for_force(length, F, EA)
-    bkw["cable_strain"] = np.maximum(F / EA, 1e-4)
+    problem.cable_rest_length = l0
+    bkw["cable_strain"] = np.maximum(np.asarray(opt.cable_forces, dtype=float) / EA, 1e-4)
     return cords
+
+
+def recut_cables(problem, grp, cords, settings, say):
+    """The cords re-chosen for the cable forces of the grouped result ``grp`` (:func:`choose_cords`).
+
+    The cords of the grouped stage were chosen for the forces of the per-face optimum; the grouped
+    stage changes the forces. When the cords for its own forces differ, the cables get them with
+    rest lengths re-cut to carry the same forces at the same lengths, and the FEM equilibrium is
+    solved again from ``grp``: the membrane and the cables stay where they were (checked: every
+    vertex within 1e-6 of the mean edge length, else the old cords are kept and ``say`` tells). Returns the
+    result and the cord of each cable.
+    """
+    if cords is None or grp.cable_forces is None:
+        return grp, cords
+    new, EA, l0 = choose_cords(grp, settings)
+    if np.array_equal(new, cords):
+        return grp, cords
+    old = problem.cable_EA.copy()
+    problem.set_cable_EA(EA)
+    try:
+        ev = problem.evaluate(grp.relative_thickness, grp.strain, grp.pressure, offset=grp.rest_offset, gradient=False,
+                              x0=grp.vertices, cable_rest_length=l0)
+        moved = float(np.abs(ev.vertices - grp.vertices).max())
+    except PneuformError:
+        ev, moved = None, np.inf
+    if not moved <= 1e-6 * problem.h:
+        problem.set_cable_EA(old)
+        say("grouped", "cords for the grouped forces not taken: the equilibrium moved by {:.3g} m".format(moved))
+        return grp, cords
+    say("grouped", "cords re-chosen for the grouped forces: {} of {} cables change size".format(
+        int(np.sum(new != cords)), len(cords)))
+    return grp._replace(cable_EA=EA, cable_rest_length=np.asarray(l0, dtype=float),
+                        cable_forces=np.asarray(ev.fem.cable_forces, dtype=float).copy(),
+                        cable_strain=np.asarray(ev.fem.cable_strain, dtype=float).copy()), new
 
 
 def grouped_optimisation(problem, labels, g0, strain0, pressure0, offset0, *, free_rest, gkw, say):
@@ -177,5 +221,6 @@ def group_stage(mstage, k, settings, say, target=None):
             "kept" if split["accepted"] else "rejected"))
         if split["accepted"]:
             grp = cand
+    grp, cords = recut_cables(problem, grp, cords, settings, say)
     return GroupStage(result=grp, deviation_before=d_before, split=split, norms=norms, time_s=time.perf_counter() - t0,
                       cords=cords)
