@@ -141,7 +141,7 @@ def instrumented(profile):
 def level_scene(scene0, level):
     mesh, supports = subdivide(scene0.target, scene0.supports, level)
     return FormworkScene(target=mesh, supports=supports, effects=scene0.effects, material=scene0.material,
-                 materials=scene0.materials, settings={s: dict(v) for s, v in scene0.settings.items()})
+                 materials=scene0.materials, settings={s: dict(v) for s, v in scene0.settings.items()}, units=scene0.units)
 
 
 def profile_level(scene0, level):
