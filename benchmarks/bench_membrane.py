@@ -30,7 +30,8 @@ Then the tension-field membrane (``wrinkling=True``) at about 10k triangles: the
 (taut everywhere: the same answer, the cost of the relaxed law alone) with wrinkling on and off,
 and a case that wrinkles: a 1 m square, E = 1 MPa, nu = 0.3, 1 mm, its edges pulled 5 % in x and
 pushed in 2 % in y, inflated by 20 Pa (a taut centre, wrinkled bands along the pushed edges).
-Plain SVK on that case carries compression and has no stable equilibrium (its Newton fails, which
+The same solve without the local correction of the tension-field front (``local=False``) is
+timed beside it. Plain SVK on that case carries compression and has no stable equilibrium (its Newton fails, which
 is printed), so its wrinkling time is set against the plain solve of its taut twin (the same
 square with the y edges held, not pushed in).
 
@@ -113,6 +114,7 @@ def timed_solve(V, T, rim, wrinkling, repeat=3, **solve):
         iterations=res.iterations,
         factorizations=res.info["factorizations"],
         chord=res.info["chord_steps"],
+        local=res.info["local_steps"],
         converged=res.converged,
         wrinkled=state["wrinkled_area_ratio"],
         slack=state["slack_area_ratio"],
@@ -124,14 +126,14 @@ def timed_solve(V, T, rim, wrinkling, repeat=3, **solve):
 def bench_wrinkling(rings, grid):
     print("\nTension field (wrinkling=True) against plain SVK, times in s (set-up + solve, best of 3)", flush=True)
     print(
-        f"{'case':<34} {'triangles':>9} {'wrinkling':>9} {'time':>7} {'Newton':>6} {'#fact':>5} {'chord':>5} "
+        f"{'case':<34} {'triangles':>9} {'wrinkling':>9} {'time':>7} {'Newton':>6} {'#fact':>5} {'chord':>5} {'local':>5} "
         f"{'wrinkled':>8} {'slack':>6} {'min s2 Pa':>10} {'converged':>9}",
         flush=True,
     )
 
     def row(name, ntri, wr, o):
         print(
-            f"{name:<34} {ntri:>9} {str(wr):>9} {o['time']:>7.3f} {o['iterations']:>6} {o['factorizations']:>5} {o['chord']:>5} "
+            f"{name:<34} {ntri:>9} {str(wr):>9} {o['time']:>7.3f} {o['iterations']:>6} {o['factorizations']:>5} {o['chord']:>5} {o['local']:>5} "
             f"{o['wrinkled']:>8.3f} {o['slack']:>6.3f} {o['min_stress']:>10.4g} {str(o['converged']):>9}",
             flush=True,
         )
@@ -152,16 +154,20 @@ def bench_wrinkling(rings, grid):
     # the same two solves with Newton steps only (no chord steps)
     twin_n = timed_solve(V, T, rim, False, pressure=20.0, fixed_positions=held, chord=False)
     wr_n = timed_solve(V, T, rim, True, pressure=20.0, fixed_positions=pushed, chord=False)
+    # ... and without the local correction of the tension-field front
+    wr_l = timed_solve(V, T, rim, True, pressure=20.0, fixed_positions=pushed, local=False)
     row("square, y held (taut twin)", len(T), False, twin)
     row("square, y pushed in 2 % (wrinkles)", len(T), False, plain)
     row("square, y pushed in 2 % (wrinkles)", len(T), True, wr)
     row("square, y held, no chord steps", len(T), False, twin_n)
     row("square, y pushed, no chord steps", len(T), True, wr_n)
+    row("square, y pushed, no local steps", len(T), True, wr_l)
     print(
         f"ratio wrinkling / plain: Hencky disc {on['time'] / off['time']:.2f}x "
         f"(same answer: max |dx| = {np.abs(on['vertices'] - off['vertices']).max():.1e} m); "
         f"wrinkling square / plain taut twin {wr['time'] / twin['time']:.2f}x (goal <= 1.5x; "
-        f"without chord steps {wr_n['time'] / twin_n['time']:.2f}x)",
+        f"without chord steps {wr_n['time'] / twin_n['time']:.2f}x, without local steps "
+        f"{wr_l['time'] / twin['time']:.2f}x)",
         flush=True,
     )
 

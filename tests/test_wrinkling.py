@@ -471,3 +471,25 @@ def test_wrinkling_flag_is_checked():
     assert plain.wrinkling is False and plain._core.wrinkling is False
     res = plain.solve(thickness=H, pressure=1.0)
     assert "state" not in res.info
+
+
+def test_local_correction_of_the_front_reaches_the_same_equilibrium_in_fewer_factorisations():
+    # the wrinkling square: with the local correction of the tension-field front (patch.cpp) the
+    # solve must end at the equilibrium of the exact relaxed residual (recomputed here from
+    # scratch, so an error in the correction's incremental update of the residual would show),
+    # at the state the plain Newton iteration finds, with fewer factorisations
+    V, T = grid(40)
+    rim = np.where((np.abs(V[:, 0]) > 0.4999) | (np.abs(V[:, 1]) > 0.4999))[0]
+    model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=NU, wrinkling=True)
+    kw = dict(thickness=H, pressure=20.0, fixed_positions=V[rim] * [1.05, 0.98, 1.0])
+    on = model.solve(**kw)
+    off = model.solve(local=False, **kw)
+    assert on.converged and off.converged and on.info["criterion"] == "tolerance"
+    assert on.info["local_steps"] > 0 and off.info["local_steps"] == 0
+    assert on.info["factorizations"] < off.info["factorizations"]
+    r = model.gradient(on.vertices, thickness=H, pressure=20.0).reshape(-1, 3)
+    free = np.ones(len(V), bool)
+    free[rim] = False
+    assert np.abs(r[free]).max() <= 1e-10 * np.abs(on.reactions).max()
+    assert np.abs(on.vertices - off.vertices).max() <= 1e-9
+    assert np.array_equal(model.tension_state(on.vertices)["state"], model.tension_state(off.vertices)["state"])

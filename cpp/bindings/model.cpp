@@ -209,7 +209,7 @@ void bind_model(py::module_& m) {
       .def(
           "solve",
           [](Model& M, const RowMatX3d& x0, const RowMatX3d& xfix, const Loads& L, double tol, int maxiter,
-             bool load_stepping, bool chord) {
+             bool load_stepping, bool chord, bool local) {
             check_rows(x0, M.num_vertices(), "x0");
             check_rows(xfix, M.num_vertices(), "fixed_positions");
             check_loads(M, L);
@@ -220,6 +220,7 @@ void bind_model(py::module_& m) {
             o.maxiter = maxiter;
             o.load_stepping = load_stepping;
             o.chord = chord;
+            o.local = local;
             Eigen::VectorXd x = flat(x0);
             SolveStats st;
             {
@@ -240,6 +241,7 @@ void bind_model(py::module_& m) {
             d["factorizations"] = st.factorizations;
             d["factor_nnz"] = st.factor_nnz;
             d["chord_steps"] = st.chord_steps;
+            d["local_steps"] = st.local_steps;
             d["mu_history"] = st.mu_history;
             d["time_assembly"] = st.t_assembly;
             d["time_factorization"] = st.t_factorization;
@@ -249,7 +251,8 @@ void bind_model(py::module_& m) {
             return py::make_tuple(unflat(x), d);
           },
           py::arg("x0"), py::arg("fixed_positions"), py::arg("loads"), py::kw_only(), py::arg("tol") = 1e-10,
-          py::arg("maxiter") = 50, py::arg("load_stepping") = true, py::arg("chord") = true)
+          py::arg("maxiter") = 50, py::arg("load_stepping") = true, py::arg("chord") = true,
+          py::arg("local") = true)
       .def("adjoint", [](Model& M, const Eigen::VectorXd& rhs) {
         require(rhs.size() == 3 * M.num_vertices(), "rhs must have 3n entries");
         require(rhs.allFinite(), "rhs contains NaN or inf");

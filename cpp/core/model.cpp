@@ -141,7 +141,8 @@ double Model::element(int e, const double* X, const Loads& L, double lam, double
 }
 
 double Model::evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eigen::VectorXd& r, double& scale,
-                       double& eabs, bool matrix, int* nontaut, std::vector<signed char>* states) {
+                       double& eabs, bool matrix, int* nontaut, std::vector<signed char>* states,
+                       Eigen::VectorXd* rint_out, Eigen::VectorXd* rext_out) {
   Eigen::VectorXd rint = Eigen::VectorXd::Zero(3 * nv_), rext = Eigen::VectorXd::Zero(3 * nv_);
   if (matrix) std::fill(kvals_.begin(), kvals_.end(), 0.0);
   double Pi = 0.0;
@@ -179,6 +180,8 @@ double Model::evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eig
   }
   scale = std::max(rint.lpNorm<Eigen::Infinity>(), rext.lpNorm<Eigen::Infinity>());
   r = rint + rext;
+  if (rint_out) rint_out->swap(rint);
+  if (rext_out) rext_out->swap(rext);
   return Pi;
 }
 

@@ -40,12 +40,14 @@ struct SolveOptions {
   double min_step = 1.0 / 1024.0;
   bool predictor = true;  // follower pressure: on failure, restart from the volume-potential solution (with load_stepping)
   bool chord = true;      // after a full Newton step, a chord step with the same factor (solver.cpp)
+  bool local = true;      // after a full Newton step that changed face states, a local correction (patch.cpp)
 };
 
 struct SolveStats {
   bool converged = false;
   int iterations = 0, load_steps = 0, factorizations = 0;
   int chord_steps = 0;  // accepted chord steps (each within a Newton iteration, with its factor)
+  int local_steps = 0;  // accepted local corrections of the tension-field front (patch.cpp)
   long factor_nnz = 0;  // entries of the Cholesky factor L (lower triangle, supernodal), 0 if none
   double residual = 0.0, load_factor = 0.0;
   // What accepted the last Newton solve: "tolerance" (max|r_free| <= tol * force scale) or
@@ -124,13 +126,20 @@ class Model {
   // Residual (3n) and conservative energy; optionally the free tangent values into kvals_.
   // (tension-field state per face into *states when given)
   double evaluate(const Eigen::VectorXd& x, const Loads& L, double lam, Eigen::VectorXd& r, double& scale,
-                  double& eabs, bool matrix, int* nontaut = nullptr, std::vector<signed char>* states = nullptr);
+                  double& eabs, bool matrix, int* nontaut = nullptr, std::vector<signed char>* states = nullptr,
+                  Eigen::VectorXd* rint_out = nullptr, Eigen::VectorXd* rext_out = nullptr);
   void assemble_regulariser(const Loads& L);
   bool factorize(double mu, bool symmetric, SolveStats& st);
   Eigen::VectorXd solve_free(const Eigen::VectorXd& rhs_free, bool transpose);
   bool newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOptions& o, double& mu, SolveStats& st,
               int& its);
   double free_norm_inf(const Eigen::VectorXd& r) const;
+  // one Newton step on the patch around the faces whose state changed (before -> after, patch.cpp); when
+  // kept, x moves and the iterate's evaluation (after, rint, rext, Pi, eabs, nontaut; kvals_) is updated
+  bool local_correction(Eigen::VectorXd& x, const Loads& L, double lam, double mu,
+                        const std::vector<signed char>& before, std::vector<signed char>& after,
+                        Eigen::VectorXd& rint, Eigen::VectorXd& rext, double& Pi, double& eabs, int& nontaut);
+  std::vector<int> vface_start_, vface_;  // vertex -> faces (CSR), built by local_correction
   // Cable terms: energy returned; internal forces added to r (3n); tangent values added to kv
   // (K_'s free-dof values, at cpos_) and/or to the triplets t (all dofs) when given;
   // |element energy| added to *eabs when given.

@@ -26,6 +26,12 @@
 // 11 factorisations for the taut 10k-triangle square of bench_membrane.py. A face that changed
 // state makes x0's tangent a model of another branch of the relaxed law (the wrinkled branch has
 // no lateral stiffness), whose chord steps increase the potential: then none is tried.
+// Local correction of the tension-field front (patch.cpp): after a full Newton step that changed
+// the state of some faces (wrinkling), one Newton step on a small patch around them, the rest
+// held; kept if it decreases the potential, and then the iterate's residual, potential, states and
+// tangent are updated on that patch (no new global evaluation). The wrinkling square of
+// bench_membrane.py: 14 -> 11 Newton iterations, 16 -> 13 factorisations, the same iterates to the
+// end (the front settles faster). Near the solution no state changes: pure Newton.
 // The line search's first trial (the full step) assembles the tangent too; when it is accepted,
 // the next iteration starts from those values instead of evaluating the same state again.
 // Non-conservative loads (follower pressure on a free rim, area load per current area) make the
@@ -205,6 +211,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
                    SolveStats& st, int& its) {
   const bool sym = L.conservative();
   Eigen::VectorXd r, rt, rf(nfree_), d(nfree_), xt;
+  Eigen::VectorXd ri, re, rit, ret;  // internal and external parts of r and rt
   double scale, eabs, st_scale, st_eabs;
   double rn_prev = std::numeric_limits<double>::infinity();
   const double step_negligible = std::sqrt(std::numeric_limits<double>::epsilon());
@@ -233,6 +240,8 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
     sx.swap(sxt);
     kvals_.swap(ktrial_);
     r.swap(rt);
+    ri.swap(rit);
+    re.swap(ret);
     Pi = Pt;
     scale = st_scale;
     eabs = st_eabs;
@@ -241,7 +250,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
   its = 0;
   for (;;) {
     double t0 = now();
-    if (!evaluated) Pi = evaluate(x, L, lam, r, scale, eabs, true, &nontaut, &sx);
+    if (!evaluated) Pi = evaluate(x, L, lam, r, scale, eabs, true, &nontaut, &sx, &ri, &re);
     evaluated = false;
     st.t_assembly += now() - t0;
     if (wrinkling_ && nontaut > 0) mu = std::max(mu, kMuWrinkle);
@@ -320,7 +329,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
         double t2 = now();
         if (alpha == 1.0) {
           kvals_.swap(ktrial_);  // kvals_ (this iterate's tangent) stays intact for a retry at another mu
-          Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, true, &nontaut_t, &sxt);
+          Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, true, &nontaut_t, &sxt, &rit, &ret);
           kvals_.swap(ktrial_);
         } else {
           Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, false);
@@ -350,7 +359,13 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
       }
     }
     if (!accepted) return false;
-    if (evaluated && same_states && o.chord && !(free_norm_inf(r) <= o.tol * scale)) {
+    if (evaluated && !same_states && wrinkling_ && o.local && !(free_norm_inf(r) <= o.tol * scale) &&
+        local_correction(x, L, lam, std::max(mu, kMuWrinkle), sxt, sx, ri, re, Pi, eabs, nontaut)) {
+      // x moved on the patch; its residual, potential, states and tangent were updated there
+      r = ri + re;
+      scale = std::max(ri.lpNorm<Eigen::Infinity>(), re.lpNorm<Eigen::Infinity>());
+      ++st.local_steps;
+    } else if (evaluated && same_states && o.chord && !(free_norm_inf(r) <= o.tol * scale)) {
       // chord step: the factor of this iteration solved again with the residual at the new
       // iterate (one back-substitution, no factorisation), kept if its full step decreases the
       // potential (|r| when non-symmetric) by the same Armijo test as a Newton step
@@ -366,7 +381,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
           if (fid_[i] >= 0) xt[i] += dc[fid_[i]];
         double t2 = now();
         kvals_.swap(ktrial_);
-        Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, true, &nontaut_t, &sxt);
+        Pt = evaluate(xt, L, lam, rt, st_scale, st_eabs, true, &nontaut_t, &sxt, &rit, &ret);
         kvals_.swap(ktrial_);
         st.t_assembly += now() - t2;
         if (armijo(Pt, Pi, eabs, slope, rf.norm(), 1.0)) {
@@ -446,6 +461,7 @@ SolveStats Model::solve_with_predictor(Eigen::VectorXd& x, const Eigen::VectorXd
   sc.iterations += failed.iterations + sv.iterations;
   sc.factorizations += failed.factorizations + sv.factorizations;
   sc.chord_steps += failed.chord_steps + sv.chord_steps;
+  sc.local_steps += failed.local_steps + sv.local_steps;
   sc.t_assembly += failed.t_assembly + sv.t_assembly;
   sc.t_factorization += failed.t_factorization + sv.t_factorization;
   sc.t_solve += failed.t_solve + sv.t_solve;

@@ -324,6 +324,7 @@ class MembraneModel:
         load_stepping=True,
         raise_on_failure=True,
         chord=True,
+        local=True,
     ):
         """Find the equilibrium of the membrane under the given loads.
 
@@ -360,6 +361,10 @@ class MembraneModel:
             After a full Newton step that changed no face's tension-field state, try a chord step
             with the same factorisation (kept if it passes the line search's test;
             ``info["chord_steps"]`` counts them). False: Newton steps only.
+        local : bool
+            With wrinkling, after a full Newton step that changed the tension-field state of some
+            faces, one Newton step on a small patch around them (the other vertices held; kept if
+            it decreases the potential; ``info["local_steps"]`` counts them). False: none.
 
         Returns
         -------
@@ -377,7 +382,7 @@ class MembraneModel:
         if x0 is None:
             start[self.fixed] = target[self.fixed]
         x, info = self._core.solve(start, target, loads, tol=float(tol), maxiter=int(maxiter), load_stepping=bool(load_stepping),
-                                   chord=bool(chord))
+                                   chord=bool(chord), local=bool(local))
         # reactions from the physical (per-face follower) pressure load: at fixed rim vertices the
         # gradient of -p V is not the pressure load, though it is at every free vertex
         true_loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads, follower=True, **cable_kw)
