@@ -58,6 +58,9 @@ steps the load automatically (halving the increment). When a follower-pressure s
 (a flat start with stiff edge cables: the residual line search has no first-order decrease), the
 same pressure is solved as the volume potential ``-p V`` first and the follower problem restarted
 from that equilibrium (``info["predictor"]`` is then True; not with ``load_stepping=False``).
+With wrinkling, after a full Newton step that changed the tension-field state of some faces, one
+Newton step on a small patch around them (the other vertices held) moves the taut | wrinkled
+front on without a new factorisation of the whole tangent (``local``; ``info["local_steps"]``).
 
 Convergence: ``max |r_free| <= tol * max(max |f_int|, max |f_ext|)`` (relative; ``info["criterion"]
 == "tolerance"``), or, when that lies below what double precision resolves (sliver triangles: a
