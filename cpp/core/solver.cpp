@@ -30,8 +30,8 @@
 // the state of some faces (wrinkling), one Newton step on a small patch around them, the rest
 // held; kept if it decreases the potential, and then the iterate's residual, potential, states and
 // tangent are updated on that patch (no new global evaluation). The wrinkling square of
-// bench_membrane.py: 14 -> 11 Newton iterations, 16 -> 13 factorisations, the same iterates to the
-// end (the front settles faster). Near the solution no state changes: pure Newton.
+// bench_membrane.py: 14 -> 11 Newton iterations, 16 -> 13 factorisations, the same converged state
+// (to 1e-14 m). Near the solution no face changes state: pure Newton.
 // The line search's first trial (the full step) assembles the tangent too; when it is accepted,
 // the next iteration starts from those values instead of evaluating the same state again.
 // Non-conservative loads (follower pressure on a free rim, area load per current area) make the
