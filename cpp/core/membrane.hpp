@@ -51,6 +51,17 @@ struct RestMetric {
   T G11, G12, G22, a11, a12, a22, A0;
 };
 
+// Vertex block B_ab = sum_im T_ia T_mb a^im of the regulariser E R (the rest-metric Laplacian of a
+// triangle, per unit thickness and area; the same on each of the 3 coordinates): solver.cpp, patch.cpp.
+inline void regulariser_block(const RestMetric<double>& m, double B[3][3]) {
+  const double a[2][2] = {{m.a11, m.a12}, {m.a12, m.a22}};
+  B[0][0] = a[0][0] + a[0][1] + a[1][0] + a[1][1];
+  for (int i = 0; i < 2; ++i) {
+    B[i + 1][0] = B[0][i + 1] = -(a[i][0] + a[i][1]);
+    for (int j = 0; j < 2; ++j) B[i + 1][j + 1] = a[i][j];
+  }
+}
+
 template <class T>
 RestMetric<T> rest_metric(const T X[3][3]) {
   using std::sqrt;

@@ -103,13 +103,8 @@ bool Model::local_correction(Eigen::VectorXd& x, const Loads& L, double lam, dou
       if (t) {  // regulariser mu E R (solver.cpp, assemble_regulariser)
         const RestMetric<double>& m = metric_[e];
         const double w = mu * E_ * L.thickness[e] * m.A0;
-        const double g[2][2] = {{m.a11, m.a12}, {m.a12, m.a22}};
         double B[3][3];
-        B[0][0] = g[0][0] + g[0][1] + g[1][0] + g[1][1];
-        for (int i = 0; i < 2; ++i) {
-          B[i + 1][0] = B[0][i + 1] = -(g[i][0] + g[i][1]);
-          for (int j = 0; j < 2; ++j) B[i + 1][j + 1] = g[i][j];
-        }
+        regulariser_block(m, B);
         for (int A = 0; A < 3; ++A)
           for (int Bn = 0; Bn < 3; ++Bn)
             for (int k = 0; k < 3; ++k)

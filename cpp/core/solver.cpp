@@ -72,14 +72,8 @@ void Model::assemble_regulariser(const Loads& L) {
   for (int e = 0; e < nf_; ++e) {
     const RestMetric<double>& m = metric_[e];
     const double w = L.thickness[e] * m.A0;
-    const double a[2][2] = {{m.a11, m.a12}, {m.a12, m.a22}};
-    double B[3][3];  // B_ab = sum_im T_ia T_mb a^im
-    double sum = a[0][0] + a[0][1] + a[1][0] + a[1][1];
-    B[0][0] = sum;
-    for (int i = 0; i < 2; ++i) {
-      B[i + 1][0] = B[0][i + 1] = -(a[i][0] + a[i][1]);
-      for (int j = 0; j < 2; ++j) B[i + 1][j + 1] = a[i][j];
-    }
+    double B[3][3];
+    regulariser_block(m, B);
     const int* p = &pos_[size_t(e) * 81];
     for (int A = 0; A < 3; ++A)
       for (int Bn = 0; Bn < 3; ++Bn)
