@@ -180,6 +180,7 @@ class MembraneModel:
         self.wrinkling = bool(wrinkling)
         self.follower = pressure_model == "follower" or (pressure_model == "auto" and not self._core.rim_fixed)
         self._last = None
+        self._patterns = {}  # CSR structure of each triplet output of the core, see _csr
 
     @property
     def num_vertices(self):
@@ -448,6 +449,28 @@ class MembraneModel:
         m = 3 * self.num_vertices
         return sp.csr_matrix((v, (r, c)), shape=(m, m))
 
+    def _csr(self, key, r, c, v, shape):
+        """CSR matrix of the triplets (r, c, v) (duplicates summed), its structure cached under
+        ``key`` and reused while the same (r, c) come again: the FEM's sparsity patterns repeat
+        from one solve to the next, so only the values are summed (O(nnz), no sort)."""
+        r, c, v = np.asarray(r), np.asarray(c), np.asarray(v, dtype=float)
+        cached = self._patterns.get(key)
+        if cached is None or cached[0] != shape or not (np.array_equal(cached[1], r) and np.array_equal(cached[2], c)):
+            lin = r.astype(np.int64) * shape[1] + c
+            unique, inverse = np.unique(lin, return_inverse=True)
+            rows = unique // shape[1]
+            indptr = np.zeros(shape[0] + 1, dtype=np.int64)
+            np.cumsum(np.bincount(rows, minlength=shape[0]), out=indptr[1:])
+            index_dtype = np.int32 if max(len(unique), shape[1]) < 2**31 else np.int64
+            cached = (shape, r.copy(), c.copy(), inverse.ravel(), (unique % shape[1]).astype(index_dtype),
+                      indptr.astype(index_dtype))
+            self._patterns[key] = cached
+        _, _, _, inverse, indices, indptr = cached
+        data = np.bincount(inverse, weights=v, minlength=len(indices))
+        A = sp.csr_matrix((data, indices, indptr), shape=shape, copy=False)
+        A.has_sorted_indices = True
+        return A
+
     def sensitivities(self, x, **loads):
         """Derivatives of the residual (3n,) at state ``x`` with respect to the parameters.
 
@@ -464,10 +487,8 @@ class MembraneModel:
         x = self._x(x)
         L = self._loads(**loads)
         m, f = 3 * self.num_vertices, len(self.triangles)
-        r, c, v = self._core.sens_thickness(x, L)
-        dt = sp.csr_matrix((v, (r, c)), shape=(m, f))
-        r, c, v = self._core.sens_rest(x, L)
-        dX = sp.csr_matrix((v, (r, c)), shape=(m, m))
+        dt = self._csr("thickness", *self._core.sens_thickness(x, L), (m, f))
+        dX = self._csr("rest_vertices", *self._core.sens_rest(x, L), (m, m))
         out = {
             "thickness": dt,
             "pressure": self._core.sens_pressure(x, L),
