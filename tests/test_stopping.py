@@ -82,6 +82,40 @@ def test_a_stage_stopped_at_its_iteration_limit_is_not_converged():
     assert stage_message(res.converged, res.message, res.iterations) == "not converged: iteration limit (3)"
 
 
+def test_rung_tol_stops_once_the_max_deviation_stops_falling():
+    """A rung below the ladder's last exponent stops, converged with criterion "rung", at the first
+    iteration k at which the max deviation of the best point fell by at most rung_tol over the
+    last window iterations. The max deviations after iterations k - window, k - 1 - window, k - 1
+    and k are recomputed independently, by runs of the same start stopped at those iteration
+    limits (without rung_tol)."""
+    V, F, E, B = pillow()
+    init = mt.initial_materialisation(np.full(len(E), 1000.0), target_vertices=V, faces=F, edges=E, fixed=B, E=5e7,
+                                      thickness=2e-3)
+
+    def run(**kw):
+        pb = mt.MaterialiseProblem(target_vertices=V, faces=F, fixed=B, E=5e7, nu=0.38, thickness=2e-3,
+                                   area_load=313.92)
+        return mt.optimise(pb, thickness0=init.relative_thickness, strain0=init.strain, pressure0=800.0,
+                           tol=1e-15, change_window=window, norm=8.0, **kw)
+
+    window, rung_tol = 2, 0.02
+    res = run(maxiter=200, rung_tol=rung_tol)
+    assert res.converged and res.criterion == "rung", res.message
+    assert res.message.startswith("rung: max deviation fell by")
+    k = res.iterations
+    assert window + 1 < k < 200
+    dev = {i: run(maxiter=i).max_deviation for i in (k - 1 - window, k - window, k - 1)}
+    dev[k] = res.max_deviation
+
+    def fall(a, b):
+        return (dev[a] - dev[b]) / dev[b]
+
+    assert fall(k - window, k) <= rung_tol
+    assert fall(k - 1 - window, k - 1) > rung_tol  # not met one iteration earlier
+    full = run(maxiter=k + 20)
+    assert full.iterations > k  # without rung_tol the stage goes on from there
+
+
 def test_the_grouped_ladder_runs_only_after_a_direct_stage_that_did_not_converge():
     def result(d, converged):
         return SimpleNamespace(max_deviation=d, converged=converged)
@@ -94,7 +128,7 @@ def test_the_grouped_ladder_runs_only_after_a_direct_stage_that_did_not_converge
 
 
 @pytest.mark.parametrize("key, value", [("change_tol", -1e-3), ("change_tol", 1.0),
-                                        ("change_window", 0)])
+                                        ("change_window", 0), ("rung_tol", -0.1), ("rung_tol", 1.0)])
 def test_bad_stopping_settings_are_named(key, value):
     scene = FormworkScene()
     with pytest.raises(SceneError, match="settings.materialise." + key):

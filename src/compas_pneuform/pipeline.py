@@ -31,6 +31,8 @@ thickness mapping), ``objective`` ("surface" | "vertex"), ``optimise_pressure`` 
 ``deviation_tol`` (stop once the max deviation is below this fraction of the span), ``tol``
 (relative objective tolerance), ``change_tol`` and ``change_window`` (a stage is converged once its
 objective fell by at most ``change_tol`` over the last ``change_window`` iterations),
+``rung_tol`` (0: off; the stages below the last exponent of the ladder also stop once their max
+deviation fell by at most this fraction over ``change_window`` iterations),
 ``precondition`` (scale each L-BFGS-B stage's variables by their Gauss-Newton diagonal), ``norm`` (exponent P of the power-mean objective of the later
 per-face stages and of the grouped stage; 2 = eq 18's sum of squares throughout), ``norm_maxiter``
 (iterations of each power-mean per-face stage; 0 skips them), ``norm_continuation`` (climb the

@@ -99,6 +99,10 @@ class MaterialiseResult(NamedTuple):
 CHANGE_MESSAGE = "objective fell by {:.3g} % over the last {} iterations (<= {:.3g} %)"
 
 
+#: Message of a rung below the ladder's last exponent stopped by ``rung_tol`` (see :func:`optimise`).
+RUNG_MESSAGE = "rung: max deviation fell by {:.3g} % over the last {} iterations (<= {:.3g} %)"
+
+
 def objective_change(history, window):
     """Relative decrease ``(f[-1 - window] - f[-1]) / |f[-1]|`` of the best objective over the last
     ``window`` iterations of ``history`` (best objective after each iteration), or None while the
@@ -189,7 +193,7 @@ def gauss_newton_scale(fun, z0, probes=16):
 def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
             maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0,
             rest_bound=3.0, norm=2.0, rest_limit=None, cable_rest0=None, cable_strain=None, cable_bounds=(-1.0, 4.0),
-            change_tol=0.0, change_window=10, precondition=False):
+            change_tol=0.0, change_window=10, precondition=False, rung_tol=0.0):
     t_start = time.perf_counter()
     if cable_rest0 is None and len(problem.cables):
         cable_rest0 = problem.cable_rest_length
@@ -218,9 +222,11 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
     scale = gauss_newton_scale(fun, z0) if precondition else np.ones_like(z0)
 
     stop = {"criterion": None, "message": None}
+    deviations = []  # max deviation of the best point after each iteration (for rung_tol)
 
     def cb(intermediate_result):
         fun.history.append(fun.best[0])
+        deviations.append(fun.best_dev)
         if callback is not None:
             callback(len(fun.history), fun.best[0])
         if fun.best_dev <= deviation_tol:
@@ -230,6 +236,11 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         if change is not None and change <= change_tol:
             stop.update(criterion="objective_change",
                         message=CHANGE_MESSAGE.format(100.0 * max(change, 0.0), int(change_window), 100.0 * change_tol))
+            raise StopIteration
+        change = objective_change(deviations, change_window) if rung_tol > 0 else None
+        if change is not None and change <= rung_tol:
+            stop.update(criterion="rung", message=RUNG_MESSAGE.format(100.0 * change, int(change_window),
+                                                                      100.0 * rung_tol))
             raise StopIteration
 
     # L-BFGS-B can stall where the FEM has no equilibrium along a line search; then it is restarted
@@ -356,6 +367,7 @@ def optimise(
     change_tol=0.0,
     change_window=10,
     precondition=False,
+    rung_tol=0.0,
 ):
     """Optimise the relative thickness per face, the rest scale r and the pressure p (eq 18).
 
@@ -426,12 +438,18 @@ def optimise(
         probes of the data term, the smoothing terms exactly), so that every variable starts with
         a curvature of about one. The optimum is that of z; only the path to it changes (and
         L-BFGS-B's projected-gradient test ``gtol`` applies to the gradient w.r.t. y).
+    rung_tol : float
+        Adjoint only, for a stage that only starts the next one (a rung of the exponent ladder
+        below its last exponent): also stop (converged, ``criterion="rung"``) once the max
+        deviation of the best point fell by at most this fraction of its value over the last
+        ``change_window`` iterations (or rose); 0 (default) switches the test off.
 
     Returns
     -------
     MaterialiseResult
         ``converged`` is True only when a stopping criterion was met, and ``criterion`` names it:
-        ``"deviation"`` (max deviation at most ``deviation_tol``), ``"objective_change"`` (above),
+        ``"deviation"`` (max deviation at most ``deviation_tol``), ``"objective_change"`` and
+        ``"rung"`` (above),
         ``"lbfgsb"`` (L-BFGS-B's relative reduction ``tol`` or projected gradient 1e-8 of the
         objective scaled to 1 at the start) or ``"population"`` (GA). A stop at ``maxiter`` or a
         failed line search is not converged (``criterion`` None).
@@ -448,7 +466,7 @@ def optimise(
                        rest_limit=rest_limit,
                        offset0=offset0, cable_rest0=cable_rest0, cable_strain=cable_strain, cable_bounds=cable_bounds,
                        change_tol=float(change_tol), change_window=int(change_window),
-                       precondition=bool(precondition))
+                       precondition=bool(precondition), rung_tol=float(rung_tol))
     if method == "ga":
         return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
                    fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,

@@ -310,18 +310,22 @@ def materialise_stage(fit, settings, mat, say):
         1.0 / (1.0 + strain0), d0, "" if cables is None else ", {} cables ({} at free edges, {} at creases)".format(
             len(cables.kind), cables.kind.count("edge"), cables.kind.count("crease"))))
     say.begin("materialise")
+    laddered = float(settings.norm) != 2.0 and int(settings.norm_maxiter) > 0 and not ga
+    norm = float(settings.norm)
+    # the eq 18 stage and the rungs below the last exponent only start the next rung: rung_tol
+    rung_tol = float(settings.rung_tol) if laddered else 0.0
     opt = optimise(problem, thickness0=tau0, strain0=strain0, pressure0=pressure0,
                    method=settings.method, maxiter=settings.maxiter, free_rest=free_rest,
-                   popsize=settings.popsize, **bkw)
+                   popsize=settings.popsize, rung_tol=rung_tol, **bkw)
     say("materialise", "materialise ({}): max deviation {:.4g} m in {:.1f} s".format(opt.method, opt.max_deviation, opt.time_s))
     opt_sq = opt
 
     def per_face(res, P):
         return optimise(problem, thickness0=res.relative_thickness, strain0=res.strain, pressure0=res.pressure,
                         maxiter=int(settings.norm_maxiter), free_rest=free_rest, offset0=res.rest_offset,
-                        norm=P, cable_rest0=res.cable_rest_length, **bkw)
+                        norm=P, cable_rest0=res.cable_rest_length, rung_tol=rung_tol if P < norm else 0.0, **bkw)
 
-    if float(settings.norm) != 2.0 and int(settings.norm_maxiter) > 0 and not ga:
+    if laddered:
         opt, norms = ladder([P for P in exponents(settings) if P > 2.0], per_face, opt, say, "materialise")
     else:
         norms = [2.0]

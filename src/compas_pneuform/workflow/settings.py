@@ -118,7 +118,10 @@ class MaterialiseSettings(Settings):
     ``tol``): a stage is converged once its best objective fell by at most ``change_tol`` of its
     value over the last ``change_window`` iterations (0 switches the test off). A stage that
     reaches its iteration limit (``maxiter``, ``norm_maxiter``, ``grouped_maxiter``) first is not
-    converged (docs/method.md, "Stopping criterion"). ``precondition`` (default true): each
+    converged (docs/method.md, "Stopping criterion"). ``rung_tol`` (default 0: off): the eq 18
+    stage and the rungs of the exponent ladder below ``norm``, which only start the next rung,
+    also stop (converged, criterion ``"rung"``) once their max deviation fell by at most this
+    fraction over the last ``change_window`` iterations. ``precondition`` (default true): each
     per-face L-BFGS-B stage (the eq 18 stage and the rungs of the exponent ladder; not the grouped
     stage) scales its variables by the square root of their Gauss-Newton diagonal at its start
     (docs/method.md, "Preconditioning"; false: the unscaled variables of earlier versions).
@@ -173,6 +176,7 @@ class MaterialiseSettings(Settings):
     taut_pretension: float = 1.0e4
     change_tol: float = 1e-3
     change_window: int = 10
+    rung_tol: float = 0.0
     precondition: bool = True
 
     def validate(self):
@@ -212,6 +216,9 @@ class MaterialiseSettings(Settings):
         if not 0 <= self.change_tol < 1:
             raise SceneError("settings.materialise.change_tol: expected a fraction in [0, 1), got {!r}".format(
                 self.change_tol))
+        if not 0 <= self.rung_tol < 1:
+            raise SceneError("settings.materialise.rung_tol: expected a fraction in [0, 1), got {!r}".format(
+                self.rung_tol))
         if self.change_window < 1:
             raise SceneError("settings.materialise.change_window: expected at least 1 iteration, got {}".format(
                 self.change_window))
