@@ -1,6 +1,7 @@
 """Profile of the pipeline (fit -> initial -> materialise -> group) per stage and per subdivision level.
 
     python benchmarks/bench_pipeline.py [--scene data/creased_vault.scene.json] [--levels 0 1 2] [--fit-only]
+                                        [--materialise '{"rung_tol": 0.01}']
 
 Each level is the scene's target subdivided with :func:`compas_pneuform.study.subdivide` (as the
 study's resolution sweep does) and run through :func:`compas_pneuform.workflow.compute.run_pipeline`
@@ -144,8 +145,10 @@ def level_scene(scene0, level):
                  materials=scene0.materials, settings={s: dict(v) for s, v in scene0.settings.items()})
 
 
-def profile_level(scene0, level):
-    """Run one level; returns (profile, PipelineResult, faces, FEM triangles, total s)."""
+def profile_level(scene0, level, settings=None):
+    """Run one level (``settings``: overrides of ``settings.materialise``, as
+    :func:`~compas_pneuform.workflow.compute.run_pipeline` takes them); returns (profile,
+    PipelineResult, faces, FEM triangles, total s)."""
     scene = level_scene(scene0, level)
     profile = Profile()
 
@@ -156,7 +159,7 @@ def profile_level(scene0, level):
 
     t = time.perf_counter()
     with instrumented(profile):
-        res = run_pipeline(scene, progress=progress)
+        res = run_pipeline(scene, settings=settings, progress=progress)
     total = time.perf_counter() - t
     profile.close("group (rest: split check, result)")
     return profile, res, len(res.fit.faces), len(res.problem.tri.triangles), total
@@ -205,6 +208,8 @@ def main(argv=None):
     p.add_argument("--levels", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--json", help="also write the counters of every stage to this JSON file")
     p.add_argument("--fit-only", action="store_true", help="only the fit stage of every level (same counters)")
+    p.add_argument("--materialise", type=json.loads, default=None,
+                   help='overrides of settings.materialise as a JSON object, e.g. \'{"rung_tol": 0.01}\'')
     args = p.parse_args(argv)
     scene0 = FormworkScene.from_json(args.scene)
     print("load average (1, 5, 15 min) at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
@@ -220,7 +225,7 @@ def main(argv=None):
         return 0
     summary, dump = [], {}
     for level in args.levels:
-        profile, res, faces, ntri, total = profile_level(scene0, level)
+        profile, res, faces, ntri, total = profile_level(scene0, level, args.materialise)
         text, tot = table(profile, level, faces, ntri)
         print(text, flush=True)
         rep = res.to_report()
