@@ -11,7 +11,7 @@ t0 = 1 mm, 3 materials, every setting at its default. The designs are
 * vaults made here with compas_tna (``vertical_from_zmax``, 3 m rise): a cross vault standing on
   its 4 corners (its arches free), a dome with an oculus (its rim free), a creased vault (cross
   pattern, creases stiffened 3x along the diagonals) on 6 supports, a pillow vault (every boundary
-  vertex supported).
+  vertex supported), a barrel vault (supported along two opposite sides, its two end arches free).
 
 ``--rest scaled`` runs every design with the paper's parametrisation instead
 (``settings.materialise.rest``: rest shape = target scaled by r, no free rest offsets).
@@ -70,12 +70,20 @@ def creased_on_six():
     return _tna(form)
 
 
+def barrel():
+    form = FormDiagram.create_ortho(nx=10, ny=10, x_span=(0.0, 10.0), y_span=(0.0, 10.0), supports="all")
+    for key in form.vertices():
+        y = form.vertex_coordinates(key)[1]
+        form.vertex_attribute(key, "is_support", abs(y) < 1e-6 or abs(y - 10.0) < 1e-6)
+    return _tna(form)
+
+
 def pillow():
     return _tna(FormDiagram.create_ortho(nx=10, ny=8, x_span=(0.0, 10.0), y_span=(0.0, 8.0), supports="all"), 2.0)
 
 
 VARIANTS = {"tna_cross_on_corners": cross_on_corners, "tna_oculus_dome": oculus_dome,
-            "tna_creased_on_six": creased_on_six, "tna_pillow": pillow}
+            "tna_creased_on_six": creased_on_six, "tna_pillow": pillow, "tna_barrel": barrel}
 
 
 def scene(target, units=None, rest="free"):
