@@ -33,7 +33,7 @@ if(PNEUFORM_NATIVE)
 endif()
 
 add_library(pneuform_core STATIC cpp/core/membrane.cpp cpp/core/tension_field.cpp cpp/core/loads.cpp cpp/core/cable.cpp
-  cpp/core/model.cpp cpp/core/solver.cpp cpp/core/patch.cpp
+  cpp/core/model.cpp cpp/core/solver.cpp cpp/core/patch.cpp cpp/core/pullback.cpp
   cpp/linalg/cholesky.cpp)
 target_include_directories(pneuform_core PUBLIC cpp)
 target_link_libraries(pneuform_core PUBLIC Eigen3::Eigen)

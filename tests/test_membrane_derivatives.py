@@ -101,3 +101,49 @@ def test_adjoint_gradient_of_a_shape_objective_matches_finite_differences(area_l
     fd = np.array([(J(t + h * e)[0] - J(t - h * e)[0]) / (2 * h) for e in np.eye(len(T))[:8]])
     assert rel(grad[:8], fd) < 1e-5
     assert sp.issparse(model.sensitivities(res.vertices, thickness=t, **loads)["rest_vertices"])
+
+
+@pytest.mark.parametrize("pressure_model", ["volume", "follower"])
+@pytest.mark.parametrize("wrinkling", [False, True])
+def test_pullback_is_lam_times_the_residual_sensitivities(wrinkling, pressure_model):
+    # lam . dR/dtheta against central differences of lam . R(theta), and against the transposed
+    # sensitivity matrices applied to lam (a separate derivation: 9 dual passes per element in the
+    # rest coordinates, the pullback 3 in the entries of the rest metric)
+    rng = np.random.default_rng(5)
+    V, T, rim = disc(1.0, 3)
+    V[:, 2] = 0.2 * (1 - V[:, 0] ** 2 - V[:, 1] ** 2)
+    cables = np.array([[0, 1], [2, 9]])
+    model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=NU, wrinkling=wrinkling,
+                          pressure_model=pressure_model, cables=cables)
+    # stretched along x, compressed along y: wrinkled faces with the tension field
+    x = V * [1.1, 0.97, 1.05] + 0.01 * rng.standard_normal(V.shape)
+    if wrinkling:
+        assert np.count_nonzero(model.tension_state(x)["state"] == 1) >= 5
+    lengths = np.linalg.norm(V[cables[:, 1]] - V[cables[:, 0]], axis=1)
+    loads = dict(thickness=1e-3 * (1 + 0.5 * rng.random(len(T))), pressure=300.0, membrane_density=900.0,
+                 cable_EA=np.array([2e3, 3e3]), cable_rest_length=0.95 * lengths)
+    lam = rng.standard_normal(V.shape)
+    pb = model.pullback(x, lam, **loads)
+
+    def lam_r(**change):
+        return float(lam.ravel() @ model.gradient(x, **{**loads, **change}))
+
+    fd_t = central(lambda t: lam_r(thickness=t), loads["thickness"], 1e-9)
+    assert rel(pb["thickness"], fd_t) < 1e-6
+    fd_p = central(lambda p: lam_r(pressure=p[0]), [300.0], 1e-3)
+    assert rel([pb["pressure"]], fd_p) < 1e-6
+    for name, h in (("cable_EA", 1e-2), ("cable_rest_length", 1e-9)):
+        fd = central(lambda v: lam_r(**{name: v}), loads[name], h)
+        assert rel(pb[name], fd) < 1e-6
+
+    def at_rest(rest):
+        model.set_rest_vertices(np.asarray(rest).reshape(-1, 3))
+        return lam_r()
+
+    fd_X = central(at_rest, V, 1e-6)
+    model.set_rest_vertices(V)
+    assert rel(pb["rest_vertices"], fd_X) < 1e-6
+    s = model.sensitivities(x, **loads)
+    for name in ("thickness", "rest_vertices", "cable_EA", "cable_rest_length"):
+        assert rel(pb[name], s[name].T @ lam.ravel()) < 1e-12
+    assert rel([pb["pressure"]], [s["pressure"] @ lam.ravel()]) < 1e-12

@@ -155,6 +155,14 @@ void bind_model(py::module_& m) {
         check_rows(x, M.num_vertices(), "x");
         return M.sens_pressure(flat(x), L);
       })
+      .def("pullback", [](const Model& M, const RowMatX3d& x, const Loads& L, const Eigen::VectorXd& lam) {
+        check_rows(x, M.num_vertices(), "x");
+        check_loads(M, L);
+        require(lam.size() == 3 * M.num_vertices(), "lam must have 3n entries");
+        require(lam.allFinite(), "lam contains NaN or inf");
+        Pullback p = M.pullback(flat(x), L, lam);
+        return py::make_tuple(p.thickness, unflat(p.rest), p.pressure, p.cable_EA, p.cable_rest_length);
+      })
       .def("sens_area_load", [](const Model& M, const RowMatX3d& x) {
         check_rows(x, M.num_vertices(), "x");
         return M.sens_area_load(flat(x));

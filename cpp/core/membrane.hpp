@@ -62,24 +62,32 @@ inline void regulariser_block(const RestMetric<double>& m, double B[3][3]) {
   }
 }
 
+// Rest metric of the Gram matrix (G11, G12, G22) of the rest edges: the rest shape enters the
+// element only through it (the rest-vertex pullback of pullback.cpp differentiates by G).
 template <class T>
-RestMetric<T> rest_metric(const T X[3][3]) {
+RestMetric<T> gram_metric(T G11, T G12, T G22) {
   using std::sqrt;
-  T E1[3], E2[3];
-  for (int k = 0; k < 3; ++k) {
-    E1[k] = X[1][k] - X[0][k];
-    E2[k] = X[2][k] - X[0][k];
-  }
   RestMetric<T> m;
-  m.G11 = E1[0] * E1[0] + E1[1] * E1[1] + E1[2] * E1[2];
-  m.G12 = E1[0] * E2[0] + E1[1] * E2[1] + E1[2] * E2[2];
-  m.G22 = E2[0] * E2[0] + E2[1] * E2[1] + E2[2] * E2[2];
+  m.G11 = G11;
+  m.G12 = G12;
+  m.G22 = G22;
   T det = m.G11 * m.G22 - m.G12 * m.G12;
   m.a11 = m.G22 / det;
   m.a22 = m.G11 / det;
   m.a12 = -m.G12 / det;
   m.A0 = sqrt(det) / 2.0;
   return m;
+}
+
+template <class T>
+RestMetric<T> rest_metric(const T X[3][3]) {
+  T E1[3], E2[3];
+  for (int k = 0; k < 3; ++k) {
+    E1[k] = X[1][k] - X[0][k];
+    E2[k] = X[2][k] - X[0][k];
+  }
+  return gram_metric<T>(E1[0] * E1[0] + E1[1] * E1[1] + E1[2] * E1[2], E1[0] * E2[0] + E1[1] * E2[1] + E1[2] * E2[2],
+                        E2[0] * E2[0] + E2[1] * E2[1] + E2[2] * E2[2]);
 }
 
 // Contravariant PK2 stress (S11, S12, S22) and energy density W of the SVK law.

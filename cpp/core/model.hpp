@@ -60,6 +60,14 @@ struct SolveStats {
   double t_assembly = 0.0, t_factorization = 0.0, t_solve = 0.0, t_total = 0.0;
 };
 
+// Products lam^T dR/dtheta of an adjoint vector lam (3n) with the residual sensitivities (the
+// transposes of sens_thickness, sens_rest, sens_pressure, sens_cable_EA, sens_cable_rest_length
+// applied to lam): thickness (f), rest (3n), pressure, cable_EA (m), cable_rest_length (m).
+struct Pullback {
+  Eigen::VectorXd thickness, rest, cable_EA, cable_rest_length;
+  double pressure = 0.0;
+};
+
 class Model {
  public:
   // wrinkling: tension-field (relaxed) membrane law instead of plain SVK (tension_field.hpp).
@@ -84,6 +92,8 @@ class Model {
   Triplets sens_rest(const Eigen::VectorXd& x, const Loads& L) const;
   Eigen::VectorXd sens_pressure(const Eigen::VectorXd& x, const Loads& L) const;
   Eigen::VectorXd sens_area_load(const Eigen::VectorXd& x) const;
+  // lam^T dR/dtheta without the matrices (pullback.cpp); sens_* stay for the matrices themselves.
+  Pullback pullback(const Eigen::VectorXd& x, const Loads& L, const Eigen::VectorXd& lam) const;
   Eigen::MatrixXd principal_stress(const Eigen::VectorXd& x) const;  // (f,2) Pa (relaxed when wrinkling)
   // Tension-field state per face by the mixed criterion (tension_field.hpp), whatever the flag:
   // 0 taut, 1 wrinkled, 2 slack; dir (f,3): unit tension direction (current configuration) of
@@ -184,6 +194,9 @@ class Model {
   Eigen::VectorXd gmres(const Eigen::VectorXd& b, bool transpose, bool& converged) const;
   // last converged state, for adjoint solves
   bool have_state_ = false, state_factored_ = false;
+  bool tangent_at_state_ = false;  // kvals_ holds the tangent at the converged state (solver.cpp)
+  int nontaut_state_ = 0;          // wrinkled or slack faces at the converged state
+  void converged_tangent(int nontaut);
   double adjoint_mu_ = 0.0;      // regularisation of the adjoint's factor (refined against kstate_)
   std::vector<double> kstate_;   // exact free tangent values at the converged state (adjoint)
   Eigen::VectorXd xstate_;

@@ -255,6 +255,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
     if (rn <= o.tol * scale) {
       st.criterion = "tolerance";
       st.residual_floor = 0.0;
+      converged_tangent(nontaut);
       return true;
     }
     if (its >= o.maxiter) return false;
@@ -304,6 +305,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
           const double fscale = wrinkling_ ? std::max(scale, E_ * L.thickness.maxCoeff() * size_ * step_negligible) : scale;
           if (floor > kFloorMax * fscale) return false;
           st.criterion = "round-off floor";
+          converged_tangent(nontaut);
           return true;
         }
         // A negligible step cannot be judged by a line search (the potential and the residual
@@ -393,7 +395,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
 SolveStats Model::solve(Eigen::VectorXd& x, const Eigen::VectorXd& xfix, const Loads& L, const SolveOptions& o) {
   double t0 = now();
   SolveStats st;
-  have_state_ = state_factored_ = false;
+  have_state_ = state_factored_ = tangent_at_state_ = false;
   assemble_regulariser(L);
   Eigen::VectorXd xs = x;  // start positions of the fixed dofs
   const Eigen::VectorXd x_in = x;
@@ -465,13 +467,23 @@ SolveStats Model::solve_with_predictor(Eigen::VectorXd& x, const Eigen::VectorXd
   return sc;
 }
 
+// Newton stops at an iterate whose tangent it has assembled (fresh, adopted from the line search's
+// full-step trial, or updated on the patch of a local correction): kvals_ then holds the tangent
+// at the converged state, and the adjoint factorises it without assembling it again.
+void Model::converged_tangent(int nontaut) {
+  tangent_at_state_ = true;
+  nontaut_state_ = nontaut;
+}
+
 Eigen::VectorXd Model::adjoint(const Eigen::VectorXd& rhs) {
   if (!have_state_) throw std::runtime_error("adjoint: no converged state; call solve() first");
   if (!state_factored_) {
-    Eigen::VectorXd r;
-    double scale, eabs;
-    int nontaut = 0;
-    evaluate(xstate_, lstate_, 1.0, r, scale, eabs, true, &nontaut);
+    int nontaut = nontaut_state_;
+    if (!tangent_at_state_) {  // kvals_ no longer holds the tangent the solver converged with
+      Eigen::VectorXd r;
+      double scale, eabs;
+      evaluate(xstate_, lstate_, 1.0, r, scale, eabs, true, &nontaut);
+    }
     SolveStats st;
     // with wrinkled or slack faces the exact tangent may be singular along the free wrinkles: the
     // adjoint is factorised with the regularised tangent the solver converged with

@@ -512,6 +512,27 @@ class MembraneModel:
             out["cable_rest_length"] = sp.csr_matrix((v, (r, c)), shape=(m, nc))
         return out
 
+    def pullback(self, x, lam, **loads):
+        """Products ``lam . dR/dtheta`` of a vector ``lam`` (3n,) or (n, 3) with the residual
+        sensitivities at state ``x``: the transposes of the matrices of :meth:`sensitivities` applied
+        to ``lam``, computed element by element without forming them (one adjoint gradient).
+
+        Returns
+        -------
+        dict
+            ``"thickness"`` (f,) N/m per m of thickness times ``lam``; ``"rest_vertices"`` (3n,)
+            (flattened rest coordinates); ``"pressure"`` (float); with cables ``"cable_EA"`` (m,) and
+            ``"cable_rest_length"`` (m,).
+        """
+        lam = np.asarray(lam, dtype=float).reshape(-1)
+        if lam.shape != (3 * self.num_vertices,) or not np.all(np.isfinite(lam)):
+            raise InputError(f"pullback: lam must be finite with {3 * self.num_vertices} entries")
+        t, rest, p, ea, l0 = self._core.pullback(self._x(x), self._loads(**loads), lam)
+        out = {"thickness": np.asarray(t), "rest_vertices": np.asarray(rest).ravel(), "pressure": float(p)}
+        if self.num_cables:
+            out["cable_EA"], out["cable_rest_length"] = np.asarray(ea), np.asarray(l0)
+        return out
+
     def cable_forces(self, x, **loads):
         """Axial force of each cable (m,), N (>= 0), at positions ``x``; loads as in :meth:`solve`."""
         return np.asarray(self._core.cable_forces(self._x(x), self._loads(**loads)), dtype=float)

@@ -7,6 +7,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.optimize
 import scipy.sparse as sp
+from threadpoolctl import threadpool_limits
 
 from ..errors import InputError, PneuformError
 from .parameters import ParameterVector
@@ -250,10 +251,13 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         ybnds = list(zip(lo_b * scale, hi_b * scale))
         for _ in range(5):
             before = fun.best[0]
-            opt = scipy.optimize.minimize(
-                fy, np.clip(start * scale, lo_b * scale, hi_b * scale), jac=True, method="L-BFGS-B", bounds=ybnds,
-                callback=cb, options={"maxiter": max(remaining, 1), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
-            )
+            # one BLAS thread: L-BFGS-B's many small BLAS calls wait for a second thread otherwise,
+            # and its idle threads keep spinning on the cores the FEM needs (docs/benchmarks.md)
+            with threadpool_limits(limits=1, user_api="blas"):
+                opt = scipy.optimize.minimize(
+                    fy, np.clip(start * scale, lo_b * scale, hi_b * scale), jac=True, method="L-BFGS-B", bounds=ybnds,
+                    callback=cb, options={"maxiter": max(remaining, 1), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
+                )
             remaining -= max(int(opt.nit), 1)
             if stop["criterion"] is not None or remaining <= 0 or opt.status == 1 or fun.best[1] is None:
                 break

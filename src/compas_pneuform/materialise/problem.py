@@ -536,18 +536,20 @@ class MaterialiseProblem:
         du = np.where(on, 2.0 * w * u / np.where(on, F, 1.0), 0.0)  # d value / d N
         return w * float(u @ u), du[:, None] * dN_dx1, du * dN_dl0
 
-    def _pullback(self, rhs, sens, strain, pressure, rest):
+    def _pullback(self, rhs, X, loads, strain, pressure, rest):
         """Derivatives (thickness (F,), strain c, pressure, rest offsets (N, 3) or None, cable rest
         lengths (m,) or None) of the linear functional ``rhs . X`` of the equilibrium X, through
         one adjoint solve K^T lam = rhs with the factor of the last converged tangent and the
-        residual sensitivities ``sens`` at X."""
+        products ``lam . dR/dtheta`` of the residual sensitivities at X (``loads``: the keyword
+        loads of the FEM, :meth:`loads`)."""
         lam = np.asarray(self.model.adjoint(rhs), dtype=float).ravel()
-        g_tau = -self.t0 * (self.P.T @ (sens["thickness"].T @ lam))
+        pb = self.model.pullback(X, lam, **loads)
+        g_tau = -self.t0 * (self.P.T @ pb["thickness"])
         r = 1.0 / (1.0 + strain)
-        g_strain = -float(lam @ (sens["rest_vertices"] @ self.d_rest_dr)) * (-(r**2))
-        g_p = -float(lam @ np.asarray(sens["pressure"]).ravel()) if pressure else 0.0
-        g_rest = -(sens["rest_vertices"].T @ lam).reshape(-1, 3) if rest else None
-        g_cable = -np.asarray(sens["cable_rest_length"].T @ lam).ravel() if len(self.cables) else None
+        g_strain = -float(pb["rest_vertices"] @ self.d_rest_dr) * (-(r**2))
+        g_p = -pb["pressure"] if pressure else 0.0
+        g_rest = -pb["rest_vertices"].reshape(-1, 3) if rest else None
+        g_cable = -pb["cable_rest_length"] if len(self.cables) else None
         return np.asarray(g_tau).ravel(), g_strain, g_p, g_rest, g_cable
 
     def gauss_newton_probes(self, strain, pressure, *, rest, norm=2.0, probes=16, seed=0):
@@ -567,8 +569,8 @@ class MaterialiseProblem:
             One ``(thickness (F,), strain, pressure, rest offsets (N, 3) or None, cable rest
             lengths (m,) or None)`` per probe, as :meth:`evaluate`'s gradients.
         """
-        X, sens = getattr(self, "_sens", (None, None))
-        if X is None or X is not self._x:  # the factor and sensitivities must be those of the last equilibrium
+        X, loads = getattr(self, "_sens", (None, None))
+        if X is None or X is not self._x:  # the factor and loads must be those of the last equilibrium
             raise InputError("materialise: gauss_newton_probes needs the last equilibrium evaluated with its gradient")
         S, d = self.deviation(X)
         diff = (X[: self.n] - S)[self.measured]
@@ -581,7 +583,7 @@ class MaterialiseProblem:
         for _ in range(int(probes)):
             rhs = np.zeros_like(X)
             rhs[: self.n][self.measured] = (a * rng.choice([-1.0, 1.0], size=len(a)))[:, None] * normal
-            out.append(self._pullback(rhs, sens, strain, pressure, rest))
+            out.append(self._pullback(rhs, X, loads, strain, pressure, rest))
         return out
 
     def evaluate(self, tau, strain, pressure, *, offset=None, gradient=True, x0=None, norm=2.0, cable_rest_length=None):
@@ -646,9 +648,9 @@ class MaterialiseProblem:
         if taut is not None:
             wt = self.taut_weight * int(self.measured.sum())
             rhs += wt * taut["x"]
-        sens = self.model.sensitivities(X, **self.loads(tau, pressure, l0))
-        self._sens = (X, sens)  # of the equilibrium X = self._x (and its factor), for gauss_newton_probes
-        g_tau, g_strain, g_p, g_rest, g_cable = self._pullback(rhs, sens, strain, pressure, offset is not None)
+        loads = self.loads(tau, pressure, l0)
+        self._sens = (X, loads)  # of the equilibrium X = self._x (and its factor), for gauss_newton_probes
+        g_tau, g_strain, g_p, g_rest, g_cable = self._pullback(rhs, X, loads, strain, pressure, offset is not None)
         g_tau = g_tau + 2.0 * self.smoothing * (self.L.T @ Lt)
         r = 1.0 / (1.0 + strain)
         if offset is not None:
