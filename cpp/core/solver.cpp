@@ -62,6 +62,9 @@ namespace {
 constexpr double kFloorFactor = 1.0;  // the floor is already a worst-case bound
 constexpr double kFloorMax = 1e-3;    // a floor above 1e-3 x the force scale: the residual is unresolvable
 constexpr double kMuWrinkle = 1e-8;   // least regularisation while a face is wrinkled or slack
+// the last refinement correction / |y| accepted with the solver's factor: each kept sweep contracted
+// tenfold, so the error left after it is at most 1e-13 |y|
+constexpr double kAdjointStale = 1e-12;
 double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -103,6 +106,7 @@ bool Model::factorize(double mu, bool symmetric, SolveStats& st) {
     ok = precond_ || lu_factor();
   }
   st.factor_nnz = long(chol_.nnz_factor());
+  factored_in_solve_ = true;
   ++st.factorizations;
   st.mu_history.push_back(ok ? mu : -mu - 1.0);
   st.t_factorization += now() - t0;
@@ -395,7 +399,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
 SolveStats Model::solve(Eigen::VectorXd& x, const Eigen::VectorXd& xfix, const Loads& L, const SolveOptions& o) {
   double t0 = now();
   SolveStats st;
-  have_state_ = state_factored_ = tangent_at_state_ = false;
+  have_state_ = state_factored_ = tangent_at_state_ = factored_in_solve_ = false;
   assemble_regulariser(L);
   Eigen::VectorXd xs = x;  // start positions of the fixed dofs
   const Eigen::VectorXd x_in = x;
@@ -475,56 +479,75 @@ void Model::converged_tangent(int nontaut) {
   nontaut_state_ = nontaut;
 }
 
+// Iterative refinement of y against the exact tangent at the converged state (kstate_):
+// y += M^-T (b - K^T y), M the factor in chol_ / lu_. Stops when the correction reaches round-off,
+// stops halving (K singular along a free wrinkle: the regularised solution is kept), after maxit
+// sweeps, or (strict) when a sweep does not shrink the correction tenfold. Returns the last
+// correction relative to |y| (infinity when none was kept).
+double Model::refine(const Eigen::VectorXd& b, Eigen::VectorXd& y, int maxit, bool strict) {
+  const int* outer = K_.outerIndexPtr();
+  const int* inner = K_.innerIndexPtr();
+  double last = std::numeric_limits<double>::infinity();
+  for (int it = 0; it < maxit; ++it) {
+    Eigen::VectorXd res = b;
+    for (int j = 0; j < nfree_; ++j) {
+      double s = 0.0;
+      for (int q = outer[j]; q < outer[j + 1]; ++q) s += kstate_[q] * y[inner[q]];
+      res[j] -= s;
+    }
+    Eigen::VectorXd dy = solve_free(res, true);
+    const double n = dy.lpNorm<Eigen::Infinity>();
+    if (!(n < (strict ? 0.1 : 0.5) * last)) break;
+    y += dy;
+    last = n;
+    if (n <= 1e-15 * y.lpNorm<Eigen::Infinity>()) break;
+  }
+  return last / y.lpNorm<Eigen::Infinity>();
+}
+
 Eigen::VectorXd Model::adjoint(const Eigen::VectorXd& rhs) {
   if (!have_state_) throw std::runtime_error("adjoint: no converged state; call solve() first");
-  if (!state_factored_) {
-    int nontaut = nontaut_state_;
-    if (!tangent_at_state_) {  // kvals_ no longer holds the tangent the solver converged with
-      Eigen::VectorXd r;
-      double scale, eabs;
-      evaluate(xstate_, lstate_, 1.0, r, scale, eabs, true, &nontaut);
-    }
-    SolveStats st;
-    // with wrinkled or slack faces the exact tangent may be singular along the free wrinkles: the
-    // adjoint is factorised with the regularised tangent the solver converged with
-    // (K + kMuWrinkle E R) and the solution refined against the exact K^T below
-    const double mu = nontaut > 0 ? kMuWrinkle : 0.0;
-    adjoint_mu_ = mu;
-    kstate_ = kvals_;
-    if (!factorize(mu, lstate_.conservative(), st)) {
-      // symmetric but not positive definite (a converged state may be unstable): LU still
-      // solves a nonsingular system
-      if (!lstate_.conservative() || !factorize(mu, false, st))
-        throw std::runtime_error("adjoint: the tangent at the converged state is singular");
-    }
-    state_factored_ = true;
-  }
   Eigen::VectorXd b(nfree_);
   for (int i = 0; i < 3 * nv_; ++i)
     if (fid_[i] >= 0) b[fid_[i]] = rhs[i];
-  Eigen::VectorXd y = solve_free(b, true);
-  if (adjoint_mu_ > 0.0) {
-    // iterative refinement: y += M^-T (b - K^T y), M the regularised factor, K the exact tangent,
-    // so that the adjoint (and the gradients) are those of the exact tangent; the contraction is
-    // of the order of kMuWrinkle E / stiffness. Stops when the correction reaches round-off or
-    // stops shrinking (K singular along a free wrinkle: the regularised solution is kept).
-    const int* outer = K_.outerIndexPtr();
-    const int* inner = K_.innerIndexPtr();
-    double last = std::numeric_limits<double>::infinity();
-    for (int it = 0; it < 30; ++it) {
-      Eigen::VectorXd res = b;
-      for (int j = 0; j < nfree_; ++j) {
-        double s = 0.0;
-        for (int q = outer[j]; q < outer[j + 1]; ++q) s += kstate_[q] * y[inner[q]];
-        res[j] -= s;
+  Eigen::VectorXd y;
+  bool done = false;
+  if (!state_factored_ && tangent_at_state_ && factored_in_solve_ && !nonsym_ && lstate_.conservative()) {
+    // The factor of the solver's last Newton step (a nearby state, the same regularisation) as the
+    // preconditioner of the refinement against the exact tangent at the converged state: no new
+    // factorisation when the refinement reaches round-off within a few sweeps, each of them a
+    // tenfold contraction; otherwise the tangent at the state is factorised below.
+    kstate_ = kvals_;
+    y = solve_free(b, true);
+    done = y.allFinite() && refine(b, y, 8, true) <= kAdjointStale;
+  }
+  if (!done) {
+    if (!state_factored_) {
+      int nontaut = nontaut_state_;
+      if (!tangent_at_state_) {  // kvals_ no longer holds the tangent the solver converged with
+        Eigen::VectorXd r;
+        double scale, eabs;
+        evaluate(xstate_, lstate_, 1.0, r, scale, eabs, true, &nontaut);
       }
-      Eigen::VectorXd dy = solve_free(res, true);
-      const double n = dy.lpNorm<Eigen::Infinity>();
-      if (!(n < 0.5 * last)) break;
-      y += dy;
-      last = n;
-      if (n <= 1e-15 * y.lpNorm<Eigen::Infinity>()) break;
+      SolveStats st;
+      // with wrinkled or slack faces the exact tangent may be singular along the free wrinkles: the
+      // adjoint is factorised with the regularised tangent the solver converged with
+      // (K + kMuWrinkle E R) and the solution refined against the exact K^T below
+      const double mu = nontaut > 0 ? kMuWrinkle : 0.0;
+      adjoint_mu_ = mu;
+      kstate_ = kvals_;
+      if (!factorize(mu, lstate_.conservative(), st)) {
+        // symmetric but not positive definite (a converged state may be unstable): LU still
+        // solves a nonsingular system
+        if (!lstate_.conservative() || !factorize(mu, false, st))
+          throw std::runtime_error("adjoint: the tangent at the converged state is singular");
+      }
+      state_factored_ = true;
     }
+    y = solve_free(b, true);
+    // iterative refinement, so that the adjoint (and the gradients) are those of the exact tangent;
+    // the contraction is of the order of kMuWrinkle E / stiffness
+    if (adjoint_mu_ > 0.0) refine(b, y, 30, false);
   }
   Eigen::VectorXd out = Eigen::VectorXd::Zero(3 * nv_);
   for (int i = 0; i < 3 * nv_; ++i)
