@@ -147,3 +147,25 @@ def test_pullback_is_lam_times_the_residual_sensitivities(wrinkling, pressure_mo
     for name in ("thickness", "rest_vertices", "cable_EA", "cable_rest_length"):
         assert rel(pb[name], s[name].T @ lam.ravel()) < 1e-12
     assert rel([pb["pressure"]], [s["pressure"] @ lam.ravel()]) < 1e-12
+
+
+@pytest.mark.parametrize("wrinkling", [False, True])
+def test_adjoint_after_warm_started_solves_is_the_exact_solve(wrinkling):
+    # the adjoint refines from the factor of the solver's last Newton step (a nearby state) or
+    # factorises the converged tangent (a solve that needed no step): both against a dense solve
+    V, T, rim = disc(1.0, 4)
+    model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=NU, wrinkling=wrinkling)
+    t = 1e-3 * (1 + 0.3 * np.cos(np.arange(len(T))))
+    res = model.solve(thickness=t, pressure=200.0, tol=1e-12)
+    rng = np.random.default_rng(2)
+    free = ~model.fixed_mask.ravel()
+    for step, scale in enumerate((1.02, 1.0, 1.0)):  # a warm-started change, then no change at all
+        t = t * scale
+        res = model.solve(thickness=t, pressure=200.0, tol=1e-12, x0=res.vertices)
+        assert res.converged and (res.info["factorizations"] > 0) == (step == 0)
+        rhs = rng.standard_normal(res.vertices.shape)
+        lam = model.adjoint(rhs).ravel()
+        K = model.hessian(res.vertices, thickness=t, pressure=200.0).toarray()[free][:, free]
+        exact = np.linalg.solve(K.T, rhs.ravel()[free])
+        assert rel(lam[free], exact) < 1e-11
+        assert np.all(lam[~free] == 0.0)
