@@ -34,14 +34,13 @@ endif()
 
 add_library(pneuform_core STATIC cpp/core/membrane.cpp cpp/core/tension_field.cpp cpp/core/loads.cpp cpp/core/cable.cpp
   cpp/core/model.cpp cpp/core/solver.cpp cpp/core/patch.cpp cpp/core/pullback.cpp
-  cpp/linalg/cholesky.cpp cpp/geometry/closest.cpp)
+  cpp/linalg/cholesky.cpp)
 target_include_directories(pneuform_core PUBLIC cpp)
 target_link_libraries(pneuform_core PUBLIC Eigen3::Eigen)
 set_target_properties(pneuform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(pneuform_core PUBLIC $<IF:$<CXX_COMPILER_ID:MSVC>,/O2,-O3> ${PNEUFORM_ARCH_FLAGS})
 
 # One compiled module, compas_pneuform._core; each topic is bound by its own file.
-pybind11_add_module(_core cpp/bindings/module.cpp cpp/bindings/linalg.cpp cpp/bindings/model.cpp
-  cpp/bindings/geometry.cpp)
+pybind11_add_module(_core cpp/bindings/module.cpp cpp/bindings/linalg.cpp cpp/bindings/model.cpp)
 target_link_libraries(_core PRIVATE pneuform_core)
 install(TARGETS _core LIBRARY DESTINATION compas_pneuform)

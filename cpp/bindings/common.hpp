@@ -32,6 +32,5 @@ inline RowMatX3d unflat(const Eigen::VectorXd& v) { return Eigen::Map<const RowM
 
 void bind_linalg(py::module_& m);
 void bind_model(py::module_& m);
-void bind_geometry(py::module_& m);
 
 }  // namespace pneuform_bindings

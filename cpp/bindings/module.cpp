@@ -6,5 +6,4 @@ PYBIND11_MODULE(_core, m) {
   m.def("core_version", &pneuform::core_version);
   pneuform_bindings::bind_linalg(m);
   pneuform_bindings::bind_model(m);
-  pneuform_bindings::bind_geometry(m);
 }
