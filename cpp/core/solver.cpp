@@ -39,6 +39,12 @@
 // symmetric part (or SparseLU when that part is not positive definite or GMRES stalls) and the
 // line search runs on |r|.
 //
+// Adjoint: Newton stops at an iterate whose tangent it assembled, so K^T lam = rhs is solved with
+// that tangent (no second assembly). The factor of Newton's last step (a nearby state with the same
+// regularisation) preconditions an iterative refinement against it; only when a sweep does not
+// contract tenfold or the last correction stays above 1e-12 |lam| is the tangent at the state
+// factorised (K + kMuWrinkle E R with wrinkled faces, refined against the exact K).
+//
 // Convergence: max|r_free| <= tol * max(max|f_int|, max|f_ext|) ("tolerance"). In badly conditioned
 // meshes (a sliver of height h amplifies the rounding of the current metric by ~1/h^2) that can
 // lie below what double precision can resolve: Newton then stalls, its steps driven by the
