@@ -197,7 +197,7 @@ class Model {
   bool tangent_at_state_ = false;  // kvals_ holds the tangent at the converged state (solver.cpp)
   int nontaut_state_ = 0;          // wrinkled or slack faces at the converged state
   void converged_tangent(int nontaut);
-  bool factored_in_solve_ = false;  // chol_ / lu_ hold a factor of the current solve's Newton steps
+  bool factored_in_solve_ = false;  // chol_ / lu_ hold a valid factor of the current solve's Newton steps
   double refine(const Eigen::VectorXd& b, Eigen::VectorXd& y, int maxit, bool strict);
   double adjoint_mu_ = 0.0;      // regularisation of the adjoint's factor (refined against kstate_)
   std::vector<double> kstate_;   // exact free tangent values at the converged state (adjoint)

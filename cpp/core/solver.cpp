@@ -112,7 +112,7 @@ bool Model::factorize(double mu, bool symmetric, SolveStats& st) {
     ok = precond_ || lu_factor();
   }
   st.factor_nnz = long(chol_.nnz_factor());
-  factored_in_solve_ = true;
+  factored_in_solve_ = ok;  // the last factorisation of this solve succeeded
   ++st.factorizations;
   st.mu_history.push_back(ok ? mu : -mu - 1.0);
   st.t_factorization += now() - t0;
