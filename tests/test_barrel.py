@@ -20,7 +20,7 @@ def test_hoop_curve_is_a_circle_without_weight():
 
 
 def test_pressure_barrel_is_met(tmp_path):
-    vertices, faces, supports = pressure_barrel(P, W, n=8)
+    vertices, faces, supports = pressure_barrel(P, W, n=10)
     mesh = Mesh.from_vertices_and_faces(vertices.tolist(), faces)
     for key in mesh.vertices():
         mesh.vertex_attribute(key, "is_support", key in set(supports))
@@ -31,4 +31,4 @@ def test_pressure_barrel_is_met(tmp_path):
     report = run(scene, tmp_path)
     assert report["converged"] and report["met"], {s: report[s].get("message") for s in ("fit", "materialise", "grouped")}
     assert report["grouped"]["max_deviation_ratio"] <= 0.005
-    assert report["cables"]["hybrid"]["edge"] == 16  # the two free end arches, 8 edges each
+    assert report["cables"]["hybrid"]["edge"] == 20  # the two free end arches, 10 edges each
