@@ -91,6 +91,7 @@ def outer_loop(problem, s, sbounds, maxiter, tol, after_iteration, fsmall, gtol,
             problem.warm_start(x0)
             break
         snew, new, fnew, halvings = found
+        new = new.keeping(model, problem.x[free])  # ties keep their feature: a change is a change of distance
         changed = int(np.count_nonzero(new.key != model.key))
         s, model, ftrue = snew, new, fnew
         if out.converged and halvings == 0 and changed == 0:

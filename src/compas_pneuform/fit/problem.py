@@ -35,6 +35,21 @@ class FrozenFeatures:
     def residual(self, xf):
         return np.einsum("kij,kj->ki", self.M, xf - self.c).ravel()
 
+    def keeping(self, old, xf):
+        """These features (the closest at the free vertices ``xf`` (nf, 3), m), with the feature of
+        ``old`` kept at each vertex where its distance is the same (to round-off: 1e-9 relative, 1e-14 of the
+        coordinates' size): a vertex equidistant to several features (e.g. on a plane of symmetry of
+        the target) keeps its frozen feature instead of taking the one a tie-break picks, so that
+        ``key`` changes only where the closest feature did."""
+        d_new = np.linalg.norm(self.residual(xf).reshape(-1, 3), axis=1)
+        d_old = np.linalg.norm(old.residual(xf).reshape(-1, 3), axis=1)
+        scale = float(np.abs(xf).max()) if len(xf) else 0.0
+        same = np.abs(d_old - d_new) <= 1e-9 * d_new + 1e-14 * scale
+        if not same.any():
+            return self
+        return FrozenFeatures(np.where(same[:, None, None], old.M, self.M), np.where(same[:, None], old.c, self.c),
+                              np.where(same, old.key, self.key))
+
 
 class FitProblem:
     """Objective and exact gradient of the fit; keeps the last equilibrium as warm start."""
