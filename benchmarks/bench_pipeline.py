@@ -153,7 +153,8 @@ def profile_level(scene0, level, settings=None):
     profile = Profile()
 
     def progress(stage, message):
-        label = message.split(":")[0]
+        parts = message.split(":")
+        label = ":".join(parts[:2]) if message.startswith("level ") else parts[0]  # a coarser level's stage
         extra = message.split("max deviation")[-1].split(" m")[0].strip() if "max deviation" in message else ""
         profile.close(label, extra)
 
@@ -231,7 +232,9 @@ def main(argv=None):
         rep = res.to_report()
         conv = {"fit": bool(res.fit.result.converged), "materialise": bool(res.materialise.result.converged),
                 "grouped": bool(res.grouped.result.converged)}
-        stage_time = OrderedDict((("fit", res.fit.time_s), ("materialise", res.materialise.time_s),
+        coarser = sum(lv.get("fit", {}).get("time_s", 0.0) + lv.get("materialise", {}).get("time_s", 0.0)
+                      for lv in rep["materialise"].get("levels", []))
+        stage_time = OrderedDict((("coarser", coarser), ("fit", res.fit.time_s), ("materialise", res.materialise.time_s),
                                   ("grouped", res.grouped.time_s)))
         summary.append((level, faces, ntri, stage_time, total, conv, float(res.grouped.result.max_deviation),
                         float(res.materialise.result.max_deviation), os.getloadavg()[0]))
@@ -239,12 +242,12 @@ def main(argv=None):
                        "converged": conv, "total_s": total, "faces": faces, "triangles": ntri,
                        "max_deviation": summary[-1][6], "report_keys": sorted(rep)}
         print("", flush=True)
-    print("| level | faces | FEM triangles | fit s | materialise s | grouped s | total s | converged (fit, per-face, "
-          "grouped) | per-face max dev m | grouped max dev m | load avg |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| level | faces | FEM triangles | coarser levels s | fit s | materialise s | grouped s | total s | converged "
+          "(fit, per-face, grouped) | per-face max dev m | grouped max dev m | load avg |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for level, faces, ntri, st, total, conv, dev, mdev, load in summary:
-        print("| {} | {} | {} | {:.1f} | {:.1f} | {:.1f} | {:.1f} | {} | {:.4g} | {:.4g} | {:.2f} |".format(
-            level, faces, ntri, st["fit"], st["materialise"], st["grouped"], total,
+        print("| {} | {} | {} | {:.1f} | {:.1f} | {:.1f} | {:.1f} | {:.1f} | {} | {:.4g} | {:.4g} | {:.2f} |".format(
+            level, faces, ntri, st["coarser"], st["fit"], st["materialise"], st["grouped"], total,
             ", ".join("yes" if conv[k] else "no" for k in ("fit", "materialise", "grouped")), mdev, dev, load))
     if len(summary) > 1:
         a, b = summary[0], summary[-1]

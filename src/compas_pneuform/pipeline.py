@@ -37,7 +37,9 @@ deviation fell by at most this fraction over ``change_window`` iterations),
 per-face stages and of the grouped stage; 2 = eq 18's sum of squares throughout), ``norm_maxiter``
 (iterations of each power-mean per-face stage; 0 skips them), ``norm_continuation`` (climb the
 exponent 4, 8, ..., P instead of jumping to P; see :func:`stages`), ``split_collapsed`` (re-split
-two groups that end on the same thickness), ``concrete`` ("dead": the concrete's
+two groups that end on the same thickness), ``coarse_to_fine`` and ``coarse_faces`` (a target
+that is exactly a coarser mesh subdivided once is solved on that mesh first, see
+:mod:`~compas_pneuform.workflow.multilevel`), ``concrete`` ("dead": the concrete's
 weight as fixed nodal forces from the target area, or "current": per current area, see
 :class:`~compas_pneuform.materialise.MaterialiseProblem`), ``popsize`` (genetic algorithm) and
 ``cable_EA`` (N).
@@ -104,7 +106,8 @@ def run(scene, outdir=None, *, progress=False, method=None, on_stage=None):
         ``span`` (m), ``max_deviation_ratio``; ``materialise`` and ``grouped`` also
         ``thickness_min``, ``thickness_max`` (relative to the standard membrane), ``pressure``
         (Pa), ``r`` (rest scale); ``grouped`` also ``materials``, ``group_thickness`` (relative),
-        ``max_deviation_before_reoptimisation``; plus ``initial`` (eqs 15-17), ``cables``,
+        ``max_deviation_before_reoptimisation``; ``materialise`` also ``levels`` (the coarser levels
+        solved first, coarse to fine; empty without); plus ``initial`` (eqs 15-17), ``cables``,
         ``material``, ``files`` and ``time_s``. Without ``outdir``: the typed result (its
         ``to_report()`` is that report without ``files``).
     """

@@ -21,6 +21,7 @@ from ..discrete.surface import TargetSurface
 from ..discrete.triangulation import triangulate
 from ..errors import ConvergenceError
 from ..errors import NoEquilibriumError
+from ..errors import PneuformError
 from ..errors import SceneError
 from ..errors import SingularSystemError
 from ..fem.membrane import MembraneModel
@@ -40,6 +41,10 @@ from .deadends import StageFailure
 from .deadends import repaired_start
 from .continuation import ladder
 from .grouped import group_stage
+from .multilevel import levels
+from .multilevel import prolonged_forcedensities
+from .multilevel import prolonged_start
+from .multilevel import restricted_cables
 from .settings import FitSettings
 from .settings import MaterialiseSettings
 from .settings import SimulateSettings
@@ -111,10 +116,11 @@ def area_load(scene):
     return load
 
 
-def fit_stage(scene, *, progress=False):
+def fit_stage(scene, *, progress=False, q0=None):
     """Best-fit force densities so that the inflated, loaded network matches the scene's target.
 
-    See :func:`compas_pneuform.api.fit`. Returns a :class:`~compas_pneuform.workflow.stages.FitStage`.
+    See :func:`compas_pneuform.api.fit`; ``q0`` (one per edge of the target, N/m) replaces the fit's
+    own start. Returns a :class:`~compas_pneuform.workflow.stages.FitStage`.
     """
     start = time.perf_counter()
     scene = as_scene(scene)
@@ -137,6 +143,8 @@ def fit_stage(scene, *, progress=False):
     deviation_tol = float(settings.deviation_tol) * s  # a scene's deviation_tol is a fraction of the span
     loads = dict(pressure=scene.pressure, area_load=area_load(scene), point_loads=scene.point_loads(target))
     options = dict(settings.as_dict(), deviation_tol=deviation_tol)
+    if q0 is not None:
+        options["q0"] = q0
     try:
         result = fit_forcedensities(vertices=vertices, edges=edges, fixed=fixed, faces=faces, target_vertices=vertices,
                                     target_surface=TargetSurface(vertices, faces), progress=Reporter(progress).bar,
@@ -247,30 +255,43 @@ def material(scene):
     return m
 
 
-def hybrid_cables(fit, settings, mat):
-    """The cables of the hybrid materialisation (:mod:`compas_pneuform.materialise.hybrid`), or None."""
-    rows, kind = select_cables(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces,
-                               fixed=fit.fixed, keys=fit.keys, E=mat["E"],
-                               thickness_max=float(settings.bounds[1]) * mat["thickness"],
-                               strain_max=float(settings.strain_bounds[1]), edge_cables=settings.edge_cables,
-                               crease_cables=settings.crease_cables, crease_angle=settings.crease_angle)
+def cable_selection(fit, settings, mat):
+    """(rows of ``fit.edges``, kind of each) that become cables (:func:`~compas_pneuform.materialise.hybrid.select_cables`)."""
+    return select_cables(vertices=fit.vertices, faces=fit.faces, edges=fit.edges, forces=fit.forces,
+                         fixed=fit.fixed, keys=fit.keys, E=mat["E"],
+                         thickness_max=float(settings.bounds[1]) * mat["thickness"],
+                         strain_max=float(settings.strain_bounds[1]), edge_cables=settings.edge_cables,
+                         crease_cables=settings.crease_cables, crease_angle=settings.crease_angle)
+
+
+def hybrid_cables(fit, settings, mat, selection=None):
+    """The cables of the hybrid materialisation (:mod:`compas_pneuform.materialise.hybrid`), or None;
+    ``selection`` (rows, kinds) replaces :func:`cable_selection`."""
+    rows, kind = cable_selection(fit, settings, mat) if selection is None else selection
     if not len(rows):
         return None
     return size_cables(rows, kind, vertices=fit.vertices, edges=fit.edges, forces=fit.forces,
                        strain=float(settings.cable_strain), safety_factor=float(settings.cable_safety_factor))
 
 
-def materialise_stage(fit, settings, mat, say):
+def materialise_stage(fit, settings, mat, say, coarse=None, cables=None):
     """Initial materialisation (eqs 15-17), then the per-face optimisation (eq 18) and its
     max-deviation (power mean) ladder; see :func:`compas_pneuform.pipeline.run`.
 
     With cables (hybrid materialisation) the membrane's initial thickness is sized without the
     cable edges' forces (:func:`~compas_pneuform.materialise.hybrid.membrane_share`) and the
-    cables' rest lengths are optimised with the thicknesses."""
+    cables' rest lengths are optimised with the thicknesses.
+
+    ``coarse`` (the per-face stage of the coarser level and the
+    :class:`~compas_pneuform.discrete.hierarchy.Coarsening` onto it): the per-face stage starts
+    from that result carried over (:func:`~compas_pneuform.workflow.multilevel.prolonged_start`),
+    with the last exponent of the ladder only and the coarse level's rest-offset bound; when that
+    start has no equilibrium, the stage runs as without ``coarse``. ``cables`` (rows of
+    ``fit.edges``, kinds) replaces the selection of the hybrid materialisation."""
     t0 = time.perf_counter()
     scene, span_ = fit.scene, fit.span
     bounds = tuple(map(float, settings.bounds))
-    cables = hybrid_cables(fit, settings, mat)
+    cables = hybrid_cables(fit, settings, mat, cables)
     forces = fit.forces if cables is None else membrane_share(vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
                                                                 forces=fit.forces, rows=cables.edge_index)
     init = initial_materialisation(forces, target_vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
@@ -312,6 +333,14 @@ def materialise_stage(fit, settings, mat, say):
     say.begin("materialise")
     laddered = float(settings.norm) != 2.0 and int(settings.norm_maxiter) > 0 and not ga
     norm = float(settings.norm)
+    if coarse is not None:
+        finished = finish_from_coarse(problem, coarse, settings, bkw, free_rest, laddered, say)
+        if finished is not None:
+            return MaterialiseStage(problem=problem, init=init, initial_deviation=d0,
+                                    sum_of_squares=coarse[0].sum_of_squares, result=finished[0],
+                                    norms=[norm if laddered else 2.0], bounds=finished[1],
+                                    time_s=time.perf_counter() - t0, repair=repair, cables=cables,
+                                    initial_field=initial_field)
     # the eq 18 stage and the rungs below the last exponent only start the next rung: rung_tol
     rung_tol = float(settings.rung_tol) if laddered else 0.0
     opt = optimise(problem, thickness0=tau0, strain0=strain0, pressure0=pressure0,
@@ -332,6 +361,41 @@ def materialise_stage(fit, settings, mat, say):
     return MaterialiseStage(problem=problem, init=init, initial_deviation=d0, sum_of_squares=opt_sq, result=opt,
                             norms=norms, bounds=bkw, time_s=time.perf_counter() - t0, repair=repair,
                             cables=cables, initial_field=initial_field)
+
+
+def finish_from_coarse(problem, coarse, settings, bkw, free_rest, laddered, say):
+    """The per-face stage from the coarser level's result carried over; None (and a line) when that
+    start has no FEM equilibrium or the stage cannot move from it; otherwise (result, the stage's
+    keyword bounds)."""
+    stage, c = coarse
+    kw = dict(bkw, rest_limit=stage.bounds["rest_limit"])  # one offset bound for every level
+    start = prolonged_start(c, stage, problem, free_rest=free_rest, rest_limit=kw["rest_limit"])
+    if start is None:
+        return None
+    try:
+        problem.equilibrium(start.relative_thickness, start.strain, start.pressure, offset=start.rest_offset,
+                            x0=start.vertices, cable_rest_length=start.cable_rest_length)
+    except PneuformError as e:
+        say("materialise", "the coarse level's result has no equilibrium on the fine mesh ({}): the per-face stage "
+            "starts from the initial materialisation".format(one_line(e)))
+        return None
+    # the iterations the whole ladder would have had (eq 18 stage and every rung), in one stage
+    budget = int(settings.maxiter) + (int(settings.norm_maxiter) * len([P for P in exponents(settings) if P > 2.0])
+                                      if laddered else 0)
+    opt = optimise(problem, thickness0=start.relative_thickness, strain0=start.strain, pressure0=start.pressure,
+                   maxiter=budget, free_rest=free_rest,
+                   offset0=start.rest_offset, norm=float(settings.norm) if laddered else 2.0,
+                   cable_rest0=start.cable_rest_length, **kw)
+    h = opt.history
+    if len(h) < int(settings.change_window) and not (len(h) and h[-1] < (1.0 - float(settings.change_tol)) * h[0]):
+        # stopped before one change window without lowering its objective: a start L-BFGS-B cannot
+        # move from (every line search failed) is no optimum, and the stage starts afresh
+        say("materialise", "the per-face stage did not move from the coarse level's result ({}, {} iterations): it "
+            "starts from the initial materialisation".format(" ".join(str(opt.message).split()), opt.iterations))
+        return None
+    say("materialise", "materialise from the coarse level ({}{}): max deviation {:.4g} m in {:.1f} s".format(
+        opt.method, ", P = {:g}".format(float(settings.norm)) if laddered else "", opt.max_deviation, opt.time_s))
+    return opt, kw
 
 
 def slack_edge_cables(cables, result, ratio=0.5):
@@ -358,6 +422,103 @@ def free_boundary(fit):
     return {int(i) for edge, c in count.items() if c == 1 for i in edge if i not in fixed}
 
 
+class CoarsePlan:
+    """The coarser levels of a scene (coarse to fine, :mod:`~compas_pneuform.workflow.multilevel`)
+    and their fits: ``levels`` finest first, ``fits`` one per level, ``q0`` the start force
+    densities of the scene's own fit (N/m), ``records`` one dict per level, coarsest first."""
+
+    def __init__(self, levels, fits, q0, records):
+        self.levels, self.fits, self.q0, self.records = levels, fits, q0, records
+
+
+def level_reporter(say, level, faces):
+    return Reporter(lambda stage, message: say(stage, "level {} ({} faces): {}".format(level, faces, message)))
+
+
+def coarse_plan(scene, ms, say):
+    """Fit each coarser level of a scene, coarsest first, each from the force densities of the one
+    below; None when the target is no subdivision, coarse to fine is off, or a coarse fit fails
+    (then the scene is solved on its own mesh, with a warning)."""
+    chain = levels(scene, ms.coarse_faces) if ms.coarse_to_fine and ms.method != "ga" else []
+    if not chain:
+        return None
+    fits, records, below = [None] * len(chain), [], None
+    for j in reversed(range(len(chain))):
+        lscene = chain[j].scene
+        faces = lscene.target.number_of_faces()
+        try:
+            q0 = None if below is None else carried_forcedensities(below, chain[j + 1].coarsening, lscene)
+            fit = fit_from(lscene, q0, say=say)
+        except PneuformError as e:
+            say("fit", "warning: the fit of the coarse level of {} faces failed ({}); the scene is solved on its own "
+                "mesh".format(faces, one_line(e)))
+            return None
+        level_reporter(say, len(chain) - 1 - j, faces)("fit", "fit: max deviation {:.4g} m in {:.1f} s".format(
+            float(np.max(fit.result.deviation)), fit.time_s))
+        fr = fit.result
+        records.append({"faces": faces, "fit": {"converged": bool(fr.converged), "iterations": int(fr.iterations),
+                                                "max_deviation_ratio": float(np.max(fr.deviation)) / fit.span,
+                                                "time_s": fit.time_s}})
+        fits[j], below = fit, fit
+    return CoarsePlan(chain, fits, carried_forcedensities(below, chain[0].coarsening, scene), records)
+
+
+def coarse_materialise(plan, fit, ms, mat, say):
+    """The per-face stage of each coarser level, coarsest first, each started from the one below,
+    all with the cables the scene's own fit selects (restricted to each level's edges).
+
+    Returns (per-face stage of the level below the scene, its Coarsening), or None (and a warning)
+    when a level fails; ``plan.records`` gain each level's ``materialise`` section.
+    """
+    given = cable_selection(fit, ms, mat)
+    selections, edges = [], fit.edges
+    for level, lfit in zip(plan.levels, plan.fits):  # finest first
+        given = restricted_cables(level.coarsening, edges, given, lfit.edges)
+        selections.append(given)
+        edges = lfit.edges
+    below = None
+    for j in reversed(range(len(plan.levels))):
+        lfit = plan.fits[j]
+        record = plan.records[len(plan.levels) - 1 - j]
+        lsay = level_reporter(say, len(plan.levels) - 1 - j, record["faces"])
+        start = time.perf_counter()
+        try:
+            mstage = materialise_stage(lfit, ms, mat, lsay, coarse=None if below is None else
+                                       (below, plan.levels[j + 1].coarsening), cables=selections[j])
+        except PneuformError as e:
+            say("materialise", "warning: the coarse level of {} faces failed ({}); the scene is materialised from its own "
+                "initial design".format(record["faces"], one_line(e)))
+            record["error"] = one_line(e)
+            return None
+        mr = mstage.result
+        record.update({"fem_triangles": len(mstage.problem.tri.triangles), "cables": len(selections[j][0]),
+                       "materialise": {"converged": bool(mr.converged), "iterations": int(mr.iterations),
+                                       "max_deviation_ratio": float(mr.max_deviation) / lfit.span,
+                                       "time_s": time.perf_counter() - start}})
+        below = mstage
+    return below, plan.levels[0].coarsening
+
+
+def fit_from(scene, q0, progress=False, say=None):
+    """:func:`fit_stage` from the force densities ``q0`` carried over from a coarser level (None: the
+    fit's own start). Where the carried values leave the finer network without an FDM equilibrium
+    (short of the pressure somewhere: the fitted coarse network can sit near its load ceiling), the
+    fit starts on its own (with a line to ``say``)."""
+    if q0 is not None:
+        try:
+            return fit_stage(scene, progress=progress, q0=q0)
+        except NoEquilibriumError as e:
+            if say is not None:
+                say("fit", "the force densities of the coarser level have no equilibrium on this mesh ({}): the fit "
+                    "starts on its own".format(one_line(e)))
+    return fit_stage(scene, progress=progress)
+
+
+def carried_forcedensities(coarse_fit, c, scene):
+    """The coarse fit's force densities carried over to the edges of ``scene``'s target (N/m)."""
+    return prolonged_forcedensities(c, coarse_fit.edges, coarse_fit.forcedensities, mesh_arrays(scene.target)[2])
+
+
 def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
     """fit -> initial -> optimise -> group of a scene, without any file.
 
@@ -381,12 +542,15 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
     mat = material(scene)
     say = Reporter(progress, on_stage)
     say.begin("fit")
-    fit = fit_stage(scene, progress=progress)
+    plan = coarse_plan(scene, ms, say)
+    fit = fit_from(scene, None if plan is None else plan.q0, progress, say)
     report = fit.to_report()
     say("fit", "fit: max deviation {:.4g} m ({:.3%} of span)".format(report["max_deviation"], report["max_deviation_ratio"] or 0))
     stage, mstage = "initial", None
     try:
-        mstage = materialise_stage(fit, ms, mat, say)
+        coarse = None if plan is None else coarse_materialise(plan, fit, ms, mat, say)
+        mstage = materialise_stage(fit, ms, mat, say, coarse=coarse)
+        mstage.levels = None if plan is None else plan.records
         stage = "group"
         say.begin("group")
         gstage = group_stage(mstage, int(scene.materials), ms, say, target=float(ms.target_ratio) * fit.span)

@@ -316,7 +316,7 @@ def pipeline_report(result, files=None):
         "norm_stages": g.norms,
     })
     materialise = fem_section(opt, span, target)
-    materialise.update({"time_s": m.time_s, "norm_stages": m.norms,
+    materialise.update({"time_s": m.time_s, "norm_stages": m.norms, "levels": list(m.levels or []),
                         "sum_of_squares": {"max_deviation": sq.max_deviation, "max_deviation_ratio": ratio(sq.max_deviation, span),
                                            "iterations": sq.iterations, "converged": bool(sq.converged),
                                            "criterion": sq.criterion,

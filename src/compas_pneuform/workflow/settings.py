@@ -126,6 +126,13 @@ class MaterialiseSettings(Settings):
     stage) scales its variables by the square root of their Gauss-Newton diagonal at its start
     (docs/method.md, "Preconditioning"; false: the unscaled variables of earlier versions).
 
+    Coarse to fine (:mod:`compas_pneuform.workflow.multilevel`): with ``coarse_to_fine`` (default
+    true) a target that is a coarser mesh subdivided once ("quad" scheme, exactly: each new vertex
+    at its edge's midpoint or its face's centroid), the coarser mesh having at least
+    ``coarse_faces`` faces, is first fitted and materialised on that coarser mesh (itself
+    recursively); the fine fit starts from its force densities and the fine per-face stage from
+    its thicknesses, r, p, rest shape and cables, with the last exponent of the ladder only.
+
     Hybrid materialisation (membrane + cables, :mod:`compas_pneuform.materialise.hybrid`):
     ``edge_cables`` (true: every free boundary edge is a cable) and ``crease_cables`` (true: every
     edge whose fitted force exceeds what the thickest membrane carries over its tributary width at
@@ -178,6 +185,8 @@ class MaterialiseSettings(Settings):
     change_window: int = 10
     rung_tol: float = 0.0
     precondition: bool = True
+    coarse_to_fine: bool = True
+    coarse_faces: int = 300
 
     def validate(self):
         if not self.target_ratio > 0:

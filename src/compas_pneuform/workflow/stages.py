@@ -143,6 +143,7 @@ class MaterialiseStage:
     repair: Any = None
     cables: Any = None
     initial_field: Any = None  # tension field of the initial design (MaterialiseProblem.tension_field)
+    levels: Any = None  # coarse to fine: the coarser levels solved first (compute.coarse_levels), or None
 
 
 @dataclass

@@ -1,0 +1,165 @@
+"""Coarse to fine: recognising a quad subdivision, carrying a coarse level's results to the fine
+mesh, and the pipeline solving a subdivided target from its coarser mesh."""
+
+import numpy as np
+import pytest
+from compas.datastructures import Mesh
+
+from compas_pneuform.discrete.arrays import mesh_arrays
+from compas_pneuform.discrete.hierarchy import coarsen
+from compas_pneuform.discrete.triangulation import triangulate
+from compas_pneuform.scene import FormworkScene
+from compas_pneuform.workflow.compute import run_pipeline
+from compas_pneuform.workflow.multilevel import coarser
+from compas_pneuform.workflow.multilevel import fem_prolongation
+from compas_pneuform.workflow.multilevel import prolonged_forcedensities
+from compas_pneuform.workflow.multilevel import restricted_cables
+
+
+def mixed_mesh():
+    """Quads, a triangle and a pentagon, not flat."""
+    V = [[0, 0, 0], [1, 0, 0.1], [2, 0, 0], [3, 0.2, 0.3], [0, 1, 0.2], [1, 1, 0.5], [2, 1, 0.4], [3, 1, 0.1],
+         [0, 2, 0], [1, 2, 0.3], [2, 2, 0.2], [3.5, 2.2, 0], [1.5, 3, 0.1]]
+    F = [[0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [4, 5, 9, 8], [6, 7, 11, 10], [5, 6, 10, 12, 9], [8, 9, 12]]
+    return Mesh.from_vertices_and_faces(V, F)
+
+
+def indexed(mesh):
+    keys, V, E, F = mesh_arrays(mesh)
+    return keys, V, E, F
+
+
+def test_coarsen_recovers_the_mesh_a_quad_subdivision_came_from():
+    coarse = mixed_mesh()
+    fine = coarse.subdivided("quad")
+    keys, V, _, F = indexed(fine)
+    c = coarsen(F, len(keys))
+    assert c is not None
+    # the coarse vertices are the original ones (compas keeps their keys), the faces the original
+    # faces up to their starting vertex, in the same orientation
+    ckeys = [keys[i] for i in c.vertices]
+    assert sorted(ckeys) == sorted(coarse.vertices())
+    got = {tuple(np.roll([ckeys[j] for j in f], -int(np.argmin([ckeys[j] for j in f])))) for f in c.faces}
+    want = {tuple(np.roll(coarse.face_vertices(f), -int(np.argmin(coarse.face_vertices(f))))) for f in coarse.faces()}
+    assert got == want
+    # linear subdivision: every fine vertex from the coarse ones
+    assert np.allclose(c.prolongation @ V[c.vertices], V, atol=1e-12)
+    # each fine face lies in its parent (its coarse corner is a corner of the parent)
+    for fi, f in enumerate(F):
+        corner = [v for v in f if c.kind[v] == 0]
+        assert len(corner) == 1 and int(np.flatnonzero(c.vertices == corner[0])[0]) in c.faces[c.parent[fi]]
+
+
+def test_coarsen_refuses_what_is_no_subdivision():
+    grid = Mesh.from_meshgrid(dx=3.0, nx=3)  # 3 x 3 quads: no 2 x 2 blocks
+    keys, _, _, F = indexed(grid)
+    assert coarsen(F, len(keys)) is None
+    tri = Mesh.from_vertices_and_faces([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    assert coarsen([[0, 1, 2]], 3) is None and tri.number_of_faces() == 1
+
+
+def test_coarser_takes_only_exact_subdivisions():
+    base = mixed_mesh()
+    for k in base.vertices():
+        base.vertex_attribute(k, "is_support", k in (0, 2, 8))
+    scene = FormworkScene(target=base.subdivided("quad"), supports="mesh",
+                          effects=[{"type": "pressure", "pressure": 500.0}])
+    level = coarser(scene, 1)
+    assert level is not None and level.scene.target.number_of_faces() == base.number_of_faces()
+    assert sorted(level.scene.fixed_keys(level.scene.target)) == [0, 2, 8]
+    assert coarser(scene, base.number_of_faces() + 1) is None  # below the smallest coarse level
+    smooth = FormworkScene(target=base.subdivided("catmullclark"), supports="boundary",
+                           effects=[{"type": "pressure", "pressure": 500.0}])
+    assert coarser(smooth, 1) is None  # a smoothing scheme moves the coarse vertices: not one surface
+
+
+def test_carried_force_densities_keep_membrane_stress_and_crease_force():
+    """A membrane's q is its stress resultant (N/m), kept on refinement; a crease carrying a force F
+    beyond the membrane's share needs q = F / L on edges of half the length."""
+    n = 4
+    coarse = Mesh.from_meshgrid(dx=4.0, nx=n)
+    fine = coarse.subdivided("quad")
+    keys, V, E, F = indexed(fine)
+    c = coarsen(F, len(keys))
+    _, Vc, Ec, _ = indexed(coarse)
+    ckeys = [keys[i] for i in c.vertices]
+    assert ckeys == list(coarse.vertices())
+    q_membrane, F_crease = 3.0e3, 1.2e4
+    L = 1.0
+    crease = np.isclose(Vc[Ec[:, 0], 1], 2.0) & np.isclose(Vc[Ec[:, 1], 1], 2.0)  # the line y = 2
+    qc = np.where(crease, q_membrane + F_crease / L, q_membrane)
+    qf = prolonged_forcedensities(c, Ec, qc, E)
+    on_crease = np.isclose(V[E[:, 0], 1], 2.0) & np.isclose(V[E[:, 1], 1], 2.0)
+    assert on_crease.sum() == 2 * crease.sum()
+    assert np.allclose(qf[~on_crease], q_membrane)
+    assert np.allclose(qf[on_crease], q_membrane + F_crease / (L / 2))  # the same force on half the length
+
+
+def test_fem_prolongation_maps_the_coarse_fem_mesh_onto_the_fine():
+    coarse = mixed_mesh()
+    fine = coarse.subdivided("quad")
+    keys, V, _, F = indexed(fine)
+    c = coarsen(F, len(keys))
+    Vc = V[c.vertices]
+
+    class Problem:  # the attributes fem_prolongation reads
+        def __init__(self, vertices, faces):
+            self.tri = triangulate(vertices, faces, scheme="centroid fan")
+            self.target, self.faces, self.n = self.tri.vertices, faces, len(vertices)
+
+    cp, fp = Problem(Vc, c.faces), Problem(V, F)
+    Q = fem_prolongation(c, cp, fp)
+    assert Q.shape == (len(fp.target), len(cp.target))
+    assert np.allclose(Q @ cp.target, fp.target, atol=1e-12)  # centroids included
+    assert np.allclose(Q.sum(axis=1), 1.0)
+
+
+def test_restricted_cables_follow_the_coarse_edges():
+    coarse = Mesh.from_meshgrid(dx=2.0, nx=2)
+    fine = coarse.subdivided("quad")
+    keys, V, E, F = indexed(fine)
+    c = coarsen(F, len(keys))
+    _, Vc, Ec, _ = indexed(coarse)
+    rows = np.flatnonzero(np.isclose(V[E, 1], 0.0).all(axis=1))  # the fine edges along y = 0
+    inside = np.flatnonzero(np.isclose(V[E, 1], 0.5).all(axis=1))  # inside coarse faces: no coarse edge
+    out, kinds = restricted_cables(c, E, (np.r_[rows, inside], ["edge"] * len(rows) + ["crease"] * len(inside)), Ec)
+    assert sorted(map(tuple, np.sort(Ec[out], axis=1))) == sorted(
+        tuple(sorted(e)) for e in np.asarray(Ec) if np.isclose(Vc[e, 1], 0.0).all())
+    assert kinds == ["edge"] * len(out)
+
+
+def subdivided_pillow(n=4, L=4.0, h=0.8):
+    V = [[i * L / n, j * L / n, h * (1 - (2 * i / n - 1) ** 2) * (1 - (2 * j / n - 1) ** 2)]
+         for j in range(n + 1) for i in range(n + 1)]
+    idx = lambda i, j: j * (n + 1) + i  # noqa: E731
+    F = [[idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)] for j in range(n) for i in range(n)]
+    return Mesh.from_vertices_and_faces(V, F).subdivided("quad")
+
+
+def scene(**materialise):
+    settings = {"materialise": dict({"coarse_faces": 64}, **materialise)}
+    return FormworkScene(target=subdivided_pillow(n=8), supports="boundary",
+                         effects=[{"type": "pressure", "pressure": 800.0},
+                                  {"type": "concrete", "thickness": 0.02, "density": 1600.0}],
+                         material={"E": 5e7, "nu": 0.38, "thickness": 2e-3}, materials=2, settings=settings)
+
+
+@pytest.fixture(scope="module")
+def both():
+    return run_pipeline(scene()), run_pipeline(scene(coarse_to_fine=False))
+
+
+def test_pipeline_solves_a_subdivided_target_from_its_coarser_mesh(both):
+    multi, single = both
+    report = multi.to_report()
+    levels = report["materialise"]["levels"]
+    assert [lv["faces"] for lv in levels] == [64]
+    assert levels[0]["fit"]["converged"] and levels[0]["materialise"]["converged"]
+    assert single.to_report()["materialise"]["levels"] == []
+    for section in ("fit", "materialise", "grouped"):
+        assert report[section]["converged"], section
+    # the fine per-face stage started from the coarse level's result: one stage, the last exponent
+    assert report["materialise"]["norm_stages"] == [16.0]
+    assert len(multi.materialise.result.relative_thickness) == 256
+    # and ends no worse than the fine mesh solved on its own
+    assert report["grouped"]["max_deviation"] <= single.to_report()["grouped"]["max_deviation"]
