@@ -163,3 +163,17 @@ def test_pipeline_solves_a_subdivided_target_from_its_coarser_mesh(both):
     assert len(multi.materialise.result.relative_thickness) == 256
     # and ends no worse than the fine mesh solved on its own
     assert report["grouped"]["max_deviation"] <= single.to_report()["grouped"]["max_deviation"]
+
+
+def test_a_carried_start_without_equilibrium_falls_back_to_the_fits_own():
+    from compas_pneuform.workflow.compute import fit_from
+    from compas_pneuform.workflow.compute import fit_stage
+
+    fine = scene()
+    lines = []
+    own = fit_stage(fine)
+    weak = own.forcedensities * 1e-3  # far below the pressure's ceiling: no FDM equilibrium
+    fit = fit_from(fine, weak, say=lambda stage, message: lines.append(message))
+    assert fit.result.converged
+    assert len(lines) == 1 and "no equilibrium" in lines[0] and "starts on its own" in lines[0]
+    assert np.allclose(fit.forcedensities, own.forcedensities)
