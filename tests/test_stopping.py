@@ -133,3 +133,41 @@ def test_bad_stopping_settings_are_named(key, value):
     scene = FormworkScene()
     with pytest.raises(SceneError, match="settings.materialise." + key):
         MaterialiseSettings.from_scene(scene, {key: value})
+
+
+def test_a_window_without_a_better_point_is_a_stall_not_convergence(monkeypatch):
+    """After its first evaluation the pillow's stage gets, at every trial point, a value below its
+    start that is not a better point of the problem (as the quadratic that answers a trial point
+    without FEM equilibrium is; here an ill-conditioned one, so that L-BFGS-B keeps iterating on
+    it): the best objective never falls. Before the stall rule the first window was reported as
+    "objective fell by 0 %", converged; now the stage restarts from its best point twice and ends
+    on the third stall, not converged."""
+    from compas_pneuform.materialise import parameters
+
+    V, F, E, B = pillow()
+    pb = mt.MaterialiseProblem(target_vertices=V, faces=F, fixed=B, E=5e7, nu=0.38, thickness=2e-3, area_load=313.92)
+    init = mt.initial_materialisation(np.full(len(E), 1000.0), target_vertices=V, faces=F, edges=E, fixed=B, E=5e7,
+                                      thickness=2e-3)
+    real = parameters.ParameterVector.__call__
+    calls = {"real": 0, "answered": 0}
+
+    def call(self, z):
+        if self.last is None:
+            calls["real"] += 1
+            return real(self, z)
+        calls["answered"] += 1
+        self.nfev += 1
+        f0, g0, z0 = self.last
+        dz = np.asarray(z, dtype=float) - z0
+        c = np.logspace(0, 6, len(dz))
+        return f0 - 0.5 + float(g0 @ dz) + float(c @ dz**2), g0 + 2.0 * c * dz
+
+    monkeypatch.setattr(parameters.ParameterVector, "__call__", call)
+    res = mt.optimise(pb, thickness0=init.relative_thickness, strain0=init.strain, pressure0=800.0, maxiter=100,
+                      change_tol=1e-3, change_window=4)
+    assert calls["real"] == 1 and calls["answered"] > 12
+    assert not res.converged and res.criterion is None
+    assert res.message.startswith("stalled: no better point over the last 4 iterations (stall 3")
+    assert res.iterations == 15  # 3 runs of 5 iterations (a window of 4 from its first), the best never lower
+    assert len(set(res.history)) == 1
+    assert stage_message(res.converged, res.message, res.iterations).startswith("not converged: stalled")

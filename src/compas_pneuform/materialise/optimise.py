@@ -104,6 +104,11 @@ CHANGE_MESSAGE = "objective fell by {:.3g} % over the last {} iterations (<= {:.
 RUNG_MESSAGE = "rung: max deviation fell by {:.3g} % over the last {} iterations (<= {:.3g} %)"
 
 
+#: Message of a stage that ended on a stall (see :func:`optimise`, ``change_tol``).
+STALL_MESSAGE = ("stalled: no better point over the last {} iterations (stall {} of at most 3; L-BFGS-B restarts "
+                 "from the best point after the first two)")
+
+
 def objective_change(history, window):
     """Relative decrease ``(f[-1 - window] - f[-1]) / |f[-1]|`` of the best objective over the last
     ``window`` iterations of ``history`` (best objective after each iteration), or None while the
@@ -222,7 +227,8 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
     lo_b, hi_b = np.array([b[0] for b in bnds], float), np.array([b[1] for b in bnds], float)
     scale = gauss_newton_scale(fun, z0) if precondition else np.ones_like(z0)
 
-    stop = {"criterion": None, "message": None}
+    stop = {"criterion": None, "message": None, "stall": False}
+    since = [0]  # iterations of the history before the last restart after a stall
     deviations = []  # max deviation of the best point after each iteration (for rung_tol)
 
     def cb(intermediate_result):
@@ -233,7 +239,12 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         if fun.best_dev <= deviation_tol:
             stop.update(criterion="deviation", message="max deviation {:.3g} m <= deviation_tol".format(fun.best_dev))
             raise StopIteration
-        change = objective_change(fun.history, change_window) if change_tol > 0 else None
+        change = objective_change(fun.history[since[0]:], change_window) if change_tol > 0 else None
+        if change is not None and not change > 0:
+            # no iteration of the window found a better point (each accepted step only lowered the
+            # quadratic that answers where the FEM has no equilibrium): a stall, not convergence
+            stop["stall"] = True
+            raise StopIteration
         if change is not None and change <= change_tol:
             stop.update(criterion="objective_change",
                         message=CHANGE_MESSAGE.format(100.0 * max(change, 0.0), int(change_window), 100.0 * change_tol))
@@ -245,12 +256,15 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
             raise StopIteration
 
     # L-BFGS-B can stall where the FEM has no equilibrium along a line search; then it is restarted
-    # (fresh curvature memory) from the best point, while that still pays (> 0.1 % per restart)
+    # (fresh curvature memory) from the best point, while that still pays (> 0.1 % per restart), and
+    # after a stall (a change window without a better point) at most twice
     def run(scale, start, remaining):
         fy = _Scaled(fun, scale)
         ybnds = list(zip(lo_b * scale, hi_b * scale))
+        stalls = 0
         for _ in range(5):
             before = fun.best[0]
+            stop.update(stall=False, message=None)
             # one BLAS thread: L-BFGS-B's many small BLAS calls wait for a second thread otherwise,
             # and its idle threads keep spinning on the cores the FEM needs (docs/benchmarks.md)
             with threadpool_limits(limits=1, user_api="blas"):
@@ -259,6 +273,14 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
                     callback=cb, options={"maxiter": max(remaining, 1), "ftol": tol, "gtol": 1e-8, "maxcor": 20},
                 )
             remaining -= max(int(opt.nit), 1)
+            if stop["stall"]:
+                stalls += 1
+                stop["message"] = STALL_MESSAGE.format(int(change_window), stalls)
+                if stalls > 2 or remaining <= 0 or fun.best[1] is None:
+                    break
+                since[0] = len(fun.history)
+                start = fun.best[1]
+                continue
             if stop["criterion"] is not None or remaining <= 0 or opt.status == 1 or fun.best[1] is None:
                 break
             if not fun.best[0] < (1.0 - 1e-3) * before:
@@ -433,7 +455,12 @@ def optimise(
     change_tol : float
         Adjoint only: stop (converged, ``criterion="objective_change"``) once the best objective
         fell by at most this fraction of its value over the last ``change_window`` iterations
-        (:func:`objective_change`); 0 (default) leaves only L-BFGS-B's own tests.
+        (:func:`objective_change`); 0 (default) leaves only L-BFGS-B's own tests. A window in
+        which the best objective did not fall at all is a stall, not convergence: no accepted
+        step found a better point (each only lowered the quadratic that answers a trial point
+        without FEM equilibrium). L-BFGS-B then restarts from the best point (fresh curvature
+        memory; the next window starts there), at most twice; a third stall ends the stage, not
+        converged (``message`` "stalled: ...").
     change_window : int
         Iterations of the window of ``change_tol``.
     precondition : bool
