@@ -387,9 +387,9 @@ def finish_from_coarse(problem, coarse, settings, bkw, free_rest, laddered, say)
                    offset0=start.rest_offset, norm=float(settings.norm) if laddered else 2.0,
                    cable_rest0=start.cable_rest_length, **kw)
     h = opt.history
-    if len(h) < int(settings.change_window) and not (len(h) and h[-1] < (1.0 - float(settings.change_tol)) * h[0]):
-        # stopped before one change window without lowering its objective: a start L-BFGS-B cannot
-        # move from (every line search failed) is no optimum, and the stage starts afresh
+    if not (len(h) and h[-1] < (1.0 - float(settings.change_tol)) * h[0]):
+        # ended without lowering its objective by change_tol: a start L-BFGS-B cannot move from
+        # (every line search failed, or it stalled) is no optimum, and the stage starts afresh
         say("materialise", "the per-face stage did not move from the coarse level's result ({}, {} iterations): it "
             "starts from the initial materialisation".format(" ".join(str(opt.message).split()), opt.iterations))
         return None
