@@ -111,8 +111,8 @@ def prolonged_forcedensities(c, coarse_edges, coarse_q, fine_edges):
     -------
     ndarray (mf,)
     """
-    q = {(min(a, b), max(a, b)): float(v) for (a, b), v in zip(np.asarray(coarse_edges, int), coarse_q)}
     key = lambda a, b: (min(a, b), max(a, b))  # noqa: E731
+    q = {key(a, b): float(v) for (a, b), v in zip(np.asarray(coarse_edges, int), coarse_q)}
     across = {}  # q of the edges across each coarse edge in its faces (opposite, or not touching it)
     for f in c.faces:
         d = len(f)
