@@ -154,10 +154,10 @@ class MaterialiseSettings(Settings):
     rest_smoothing: float = 1e-2
     rest_bound: float = 3.0
     method: str = "adjoint"
-    maxiter: int = 300
-    grouped_maxiter: int = 300
+    maxiter: int = 1000
+    grouped_maxiter: int = 1000
     norm: float = 16.0
-    norm_maxiter: int = 300
+    norm_maxiter: int = 1000
     popsize: int = 10
     split_collapsed: bool = True
     norm_continuation: bool = True
