@@ -269,6 +269,37 @@ class FormworkScene(Data):
         """Metres per length unit of the scene (1.0, 0.01 or 0.001)."""
         return UNITS[self.unit]
 
+    @property
+    def origin(self):
+        """Origin of the numerics (3,) in metres: the target's (or else the membrane's) coordinates,
+        in metres, less this point are what the solvers see.
+
+        Zero for a mesh near the world origin (the centre of its bounding box no farther from it,
+        along every axis, than the box's largest side); otherwise the centre of its bounding box, so
+        that a drawing placed far from the origin (site coordinates) solves as the same drawing at
+        the origin: the pressure's work and the energies of the line searches are sums over absolute
+        coordinates, whose round-off grows with their size. Every mesh and file written is back in
+        the scene's coordinates; the arrays of the stages (``FitStage.vertices`` and the results'
+        vertices) are about this origin. Set it to solve a scene about another scene's origin (the
+        coarser levels of :mod:`~compas_pneuform.workflow.multilevel`).
+        """
+        if getattr(self, "_origin", None) is not None:
+            return self._origin.copy()
+        mesh = self.target if self.target is not None else self.membrane
+        if not isinstance(mesh, Mesh) or not mesh.number_of_vertices():
+            return np.zeros(3)
+        xyz = np.array([mesh.vertex_coordinates(k) for k in mesh.vertices()], dtype=float) * self.length_scale
+        lo, hi = xyz.min(axis=0), xyz.max(axis=0)
+        centre, size = 0.5 * (lo + hi), float(np.max(hi - lo))
+        return np.zeros(3) if float(np.max(np.abs(centre))) <= size else centre
+
+    @origin.setter
+    def origin(self, point):
+        point = np.asarray(point, dtype=float).reshape(-1)
+        if point.shape != (3,) or not np.all(np.isfinite(point)):
+            raise SceneError("origin: expected three finite coordinates (m), got {!r}".format(point.tolist()))
+        self._origin = point
+
     # -- effects -----------------------------------------------------------------
 
     def effect(self, kind):

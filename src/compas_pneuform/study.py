@@ -180,7 +180,7 @@ def run_one(task):
     sphere = (task.get("reference") or {}).get("sphere")
     scene0 = FormworkScene.from_dict(json.loads(task["scene"]))
     ref = _Reference(scene0, sphere)
-    unit = scene0.length_scale  # the reference is in the scene's units, the pipeline's arrays in metres
+    unit = scene0.length_scale  # the reference is in the scene's units, the pipeline's arrays in metres about scene.origin
     mesh, supports = subdivide(scene0.target, scene0.supports, task["level"], sphere)
     k = int(task["materials"] or scene0.materials)
     tol = float(task["tol"])
@@ -209,13 +209,13 @@ def run_one(task):
                 "fit_time_s": times["fit"], "materialise_time_s": times["materialise"], "group_time_s": times["group"],
                 "total_time_s": sum(times.values())})
     for name, X in (("fit", Xfit), ("materialise", opt.vertices[: len(keys)]), ("grouped", grp.vertices[: len(keys)])):
-        d = ref.distance(X[free] / unit) * unit
+        d = ref.distance((X[free] + scene.origin) / unit) * unit
         prefix = "" if name == "grouped" else name + "_"
         row[prefix + "max_deviation"] = float(d.max()) / span
         row[prefix + "mean_deviation"] = float(d.mean()) / span
         if name == "grouped":
             row["max_deviation_m"] = float(d.max())
-    row["surface_error"] = ref.surface_error(np.asarray(grp.vertices) / unit, problem.tri.triangles) * unit / span
+    row["surface_error"] = ref.surface_error((np.asarray(grp.vertices) + scene.origin) / unit, problem.tri.triangles) * unit / span
     row.update({"fit_converged": bool(fit_report["converged"]), "materialise_converged": bool(opt.converged),
                 "grouped_converged": bool(grp.converged), "taut_weight": float(res.settings.taut_weight)})
     field = (res.fields or {}).get("grouped")

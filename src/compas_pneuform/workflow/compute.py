@@ -129,7 +129,7 @@ def fit_stage(scene, *, progress=False, q0=None):
         raise SceneError("target: the scene has no target")
     keys, vertices, edges, faces = mesh_arrays(target)
     warning = units_warning(scene, vertices)
-    vertices = vertices * scene.length_scale  # the numerics run in metres
+    vertices = vertices * scene.length_scale - scene.origin  # the numerics run in metres, about scene.origin
     index = {key: i for i, key in enumerate(keys)}
     supports = [index[k] for k in scene.fixed_keys(target)]
     loose = sorted(set(range(len(keys))) - {i for face in faces for i in face})  # on no loaded face
@@ -170,8 +170,8 @@ def simulate_stage(scene):
         if field not in material:
             raise SceneError("material.{}: needed to simulate the membrane".format(field))
     keys, vertices, _, faces = mesh_arrays(membrane)
-    scale = scene.length_scale
-    vertices = vertices * scale  # the numerics run in metres
+    scale, origin = scene.length_scale, scene.origin
+    vertices = vertices * scale - origin  # the numerics run in metres, about scene.origin
     index = {key: i for i, key in enumerate(keys)}
     fixed = np.array(sorted(index[k] for k in scene.fixed_keys(membrane)), dtype=int)
     tri = triangulate(vertices, faces, scheme="shorter diagonal")
@@ -188,7 +188,7 @@ def simulate_stage(scene):
                          "membrane or material.thickness (m)")
     # supports of a rest membrane written by the pipeline are held at their "anchor" (m), others where they are
     anchors = [membrane.vertex_attribute(keys[i], "anchor") for i in fixed]
-    fixed_positions = np.array([np.asarray(a, dtype=float) * scale if a is not None else vertices[i]
+    fixed_positions = np.array([np.asarray(a, dtype=float) * scale - origin if a is not None else vertices[i]
                                 for a, i in zip(anchors, fixed)], dtype=float)
     settings = SimulateSettings.from_scene(scene)
     cables = scene_cables(cables_in_metres(scene), index, vertices)  # tension-only cables on the rest membrane, or None

@@ -150,11 +150,13 @@ def pipeline_meshes(result):
     return meshes
 
 
-def write_vtu(path, problem, res, deviation_all, scale=1.0, field=None):
+def write_vtu(path, problem, res, deviation_all, scale=1.0, field=None, origin=(0.0, 0.0, 0.0)):
     """The inflated membrane for ParaView: thickness and group per cell, deviation and displacement per point;
     with ``field`` also the tension-field ``state`` (0 taut, 1 wrinkled, 2 slack) and ``wrinkle_direction`` per cell.
 
-    Points, deviation and displacement in units of ``scale`` metres (the scene's unit); thickness_m in m.
+    Points (``res.vertices`` about ``origin``, m: the scene's
+    :attr:`~compas_pneuform.scene.FormworkScene.origin`), deviation and displacement in units of ``scale``
+    metres (the scene's unit and coordinates); thickness_m in m.
     The cables of a hybrid materialisation are a second block of ``line`` cells with their force
     (N), EA (N), rest length (m) and strain per cell (``cable_*``; NaN on the triangles, and the
     triangles' fields NaN / -1 on the lines)."""
@@ -180,7 +182,7 @@ def write_vtu(path, problem, res, deviation_all, scale=1.0, field=None):
         for name, values in (("cable_force", res.cable_forces), ("cable_EA", res.cable_EA),
                              ("cable_rest_length", res.cable_rest_length), ("cable_strain", res.cable_strain)):
             cell_data[name] = [np.full(T, np.nan), np.asarray(values, dtype=float)]
-    m = meshio.Mesh(np.asarray(res.vertices) / scale, cells,
+    m = meshio.Mesh((np.asarray(res.vertices) + np.asarray(origin, dtype=float)) / scale, cells,
                     point_data={"deviation": np.asarray(deviation_all) / scale,
                                 "displacement": (np.asarray(res.vertices) - res.rest_vertices) / scale},
                     cell_data=cell_data)
@@ -237,7 +239,7 @@ def write_pipeline(result, outdir):
         files[stem] = stem + ".json"
     grp = result.grouped.result
     write_vtu(path("grouped.vtu"), result.problem, grp, result.problem.distance_all(grp.vertices),
-              scale=result.scene.length_scale, field=(result.fields or {}).get("grouped"))
+              scale=result.scene.length_scale, field=(result.fields or {}).get("grouped"), origin=result.scene.origin)
     files["vtu"] = "grouped.vtu"
     io.write_json_atomic(grouped_scene(result, files["grouped_rest"]), path("grouped.scene.json"), inputs=inputs)
     files["grouped_scene"] = "grouped.scene.json"

@@ -83,6 +83,7 @@ def coarser(scene, min_faces):
                            materials=scene.materials, settings=scene.settings, name=scene.name, units=scene.units)
     if list(coarse.target.vertices()) != ckeys:  # the scene's own checks changed the mesh
         return None
+    coarse.origin = scene.origin  # the arrays of both levels about one point
     return Level(scene=coarse, coarsening=c)
 
 

@@ -84,18 +84,19 @@ def report_in_units(report, scene):
 
 
 def mesh_in_units(mesh, scene):
-    """``mesh`` (written by :mod:`~compas_pneuform.workflow.export`, in metres) in the scene's unit, in place."""
-    scale = scene.length_scale
+    """``mesh`` (written by :mod:`~compas_pneuform.workflow.export`, in metres about
+    :attr:`~compas_pneuform.scene.FormworkScene.origin`) in the scene's unit and coordinates, in place."""
+    scale, origin = scene.length_scale, scene.origin
     mesh.attributes["units"] = "{} (coordinates and lengths), N, Pa".format(scene.unit)
-    if scale == 1.0:
+    if scale == 1.0 and not origin.any():
         return mesh
     for key in mesh.vertices():
         xyz = mesh.vertex_attributes(key, "xyz")
-        mesh.vertex_attributes(key, "xyz", [c / scale for c in xyz])
+        mesh.vertex_attributes(key, "xyz", [(c + o) / scale for c, o in zip(xyz, origin)])
         for name in _VERTEX_LENGTHS:
             value = mesh.vertex_attribute(key, name)
-            if isinstance(value, (list, tuple)):
-                mesh.vertex_attribute(key, name, [c / scale for c in value])
+            if isinstance(value, (list, tuple)):  # a position ("anchor", "rest")
+                mesh.vertex_attribute(key, name, [(c + o) / scale for c, o in zip(value, origin)])
             elif value is not None:
                 mesh.vertex_attribute(key, name, _divide(value, scale))
     for cable in mesh.attributes.get("cables") or []:
