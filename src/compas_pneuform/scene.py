@@ -277,8 +277,8 @@ class FormworkScene(Data):
         Zero for a mesh near the world origin (the centre of its bounding box no farther from it,
         along every axis, than the box's largest side); otherwise the centre of its bounding box, so
         that a drawing placed far from the origin (site coordinates) solves as the same drawing at
-        the origin: the pressure's work and the energies of the line searches are sums over absolute
-        coordinates, whose round-off grows with their size. Every mesh and file written is back in
+        the origin: round-off grows with the size of the coordinates, not the changes the solvers
+        resolve (docs/method.md, "Coordinates"). Every mesh and file written is back in
         the scene's coordinates; the arrays of the stages (``FitStage.vertices`` and the results'
         vertices) are about this origin. Set it to solve a scene about another scene's origin (the
         coarser levels of :mod:`~compas_pneuform.workflow.multilevel`).

@@ -2,8 +2,9 @@
 
 The numerics always run in metres: the coordinates of the target and of a rest membrane (and
 the rest lengths of scene cables) are multiplied by the scene's
-:attr:`~compas_pneuform.scene.FormworkScene.length_scale` on the way in. On the way out, these come back
-in the scene's unit:
+:attr:`~compas_pneuform.scene.FormworkScene.length_scale` on the way in (and positions taken about the
+scene's :attr:`~compas_pneuform.scene.FormworkScene.origin`). On the way out, these come back in the
+scene's unit (and positions in the scene's coordinates):
 
 * every mesh written: vertex coordinates and the vertex attributes ``deviation``, ``anchor`` and
   ``rest`` and the edge attribute ``length``;
