@@ -79,7 +79,7 @@ class FitSettings(Settings):
     section = "fit"
     objective: str = "surface"
     method: str = "lm"
-    maxiter: int = 200
+    maxiter: int = 500
     tol: float = 1e-9
     gtol: float = 1e-6
     deviation_tol: float = FIT_DEVIATION_TOL
