@@ -250,3 +250,28 @@ def test_rest_mesh_keeps_its_face_thickness_and_rejects_a_bad_one(tmp_path):
         compas.json_dump(mesh, path)
         with pytest.raises(InputError, match="face 1 has thickness"):
             io.read_mesh(path)
+
+
+def test_a_scene_read_back_from_its_file_solves_as_the_scene_in_memory(tmp_path):
+    """JSON written with sorted keys lists the vertices 0, 1, 10, 11, ..., 2, 20, ...: read back, the
+    mesh is numbered in key order as in memory, so the fit takes the same path, bit for bit."""
+    from compas_pneuform import api
+    from compas_pneuform.scene import FormworkScene
+
+    n = 4
+    V = [[i * 0.75, j * 0.625, 0.7 * (1 - (2 * i / n - 1) ** 2) * (1 - (2 * j / n - 1) ** 2) * (0.8 + 0.1 * i)]
+         for j in range(n + 1) for i in range(n + 1)]
+    F = [[j * (n + 1) + i, j * (n + 1) + i + 1, (j + 1) * (n + 1) + i + 1, (j + 1) * (n + 1) + i] for j in range(n) for i in range(n)]
+    effects = [{"type": "pressure", "pressure": 1000.0}, {"type": "concrete", "thickness": 0.02, "density": 1600.0}]
+    memory = FormworkScene(target=Mesh.from_vertices_and_faces(V, F), supports="boundary", effects=effects)
+    path = str(tmp_path / "scene.json")
+    memory.to_json(path)
+    with open(path) as f:
+        assert list(json.load(f)["data"]["target"]["data"]["vertex"])[:3] == ["0", "1", "10"]  # what the file holds
+    read = FormworkScene.from_json(path)
+    assert list(read.target.vertices()) == list(range(len(V)))
+    assert list(read.target.faces()) == list(range(len(F)))
+    (a, ra), (b, rb) = api.fit(memory), api.fit(read)
+    assert ra["converged"] and ra["iterations"] == rb["iterations"]
+    for u, v in a.edges():
+        assert a.edge_attribute((u, v), "q") == b.edge_attribute((u, v), "q")

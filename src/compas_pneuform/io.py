@@ -10,7 +10,7 @@ Readable formats (chosen by the file's extension and, for JSON, by its content):
 * OBJ, PLY, VTU, VTK, OFF, STL through meshio.
 
 Every reader returns a plain :class:`compas.datastructures.Mesh` with the file's vertex and
-face keys, coordinates in metres, the boolean vertex attribute ``is_support`` (true where the
+face keys (listed in key order, whatever order the file holds them in), coordinates in metres, the boolean vertex attribute ``is_support`` (true where the
 file says ``is_support``, ``is_anchor`` or ``is_fixed``) and only the *loaded* faces: faces with
 ``_is_loaded: false`` (RhinoVAULT openings) are dropped, their vertices are kept.
 Whatever cannot be used raises :class:`~compas_pneuform.errors.InputError` naming the file
@@ -275,6 +275,11 @@ def _assemble(vertices, faces, source, attributes=None, thickness=None):
         for v in fverts:
             if v not in vertices:
                 raise InputError("{}: face {} refers to missing vertex {}".format(source, fkey, v))
+    # key order, whatever order the file holds them in (JSON written with sorted keys lists 1, 10,
+    # 100, ...): the same mesh gives the same numbering, hence the same solver paths, from a file
+    # as from memory
+    vertices = dict(sorted(vertices.items()))
+    faces = dict(sorted(faces.items()))
     vkeys = list(vertices)
     index = {k: i for i, k in enumerate(vkeys)}
     check_mesh([vertices[k][0] for k in vkeys], [[index[v] for v in fverts] for fverts in faces.values()],
