@@ -323,17 +323,20 @@ def test_cross_vault_on_four_corners_materialises(cross_run):
     assert elapsed < 180.0
 
 
-@pytest.mark.xfail(strict=True, reason="issue 14 acceptance not reached yet: the target is met at about 0.4 x the "
-                                       "scene's pressure with slack edge cables; held at their fitted forces "
-                                       "(cable_force_weight >= 0.1) the pressure rises to about 2 x and the target is "
-                                       "missed (1.5-2 % of the span)")
-def test_edge_cable_force_is_the_fitted_boundary_force(cross_run):
-    result, report, out, elapsed = cross_run
+def test_edge_cable_force_is_the_fitted_boundary_force():
+    # the fit's boundary forces carried by the edge cables: held at them (cable_force_weight) the
+    # cables need a higher pressure, which bulges the membrane between them; ties to the ground
+    # hold it down, and the target is met with every edge cable within 5 % of its fitted force
+    # (docs/results.md, "Edge cables at their fitted forces, with ties")
+    result = run_pipeline(cross_vault_scene(n=8, ties=True, cable_force_weight=1.0))
     sel, grouped = result.materialise.cables, result.grouped.result
+    assert result.materialise.result.converged and grouped.converged
+    assert grouped.max_deviation <= 0.005 * result.fit.span
+    assert sel.kind.count("tie") > 0
     edge = np.array([k == "edge" for k in sel.kind])
     fitted = result.fit.forces[sel.edge_index[edge]]
     fem = grouped.cable_forces[edge]
-    assert np.all(np.abs(fem / fitted - 1.0) <= 0.05)
+    assert edge.sum() == 32 and np.all(np.abs(fem / fitted - 1.0) <= 0.05)
 
 
 def test_slack_edge_cables_are_reported(cross_run):

@@ -10,7 +10,7 @@ Readable formats (chosen by the file's extension and, for JSON, by its content):
 * OBJ, PLY, VTU, VTK, OFF, STL through meshio.
 
 Every reader returns a plain :class:`compas.datastructures.Mesh` with the file's vertex and
-face keys (listed in key order, whatever order the file holds them in), coordinates in metres, the boolean vertex attribute ``is_support`` (true where the
+face keys (in the file's order, or with ``key_order`` in key order), coordinates in metres, the boolean vertex attribute ``is_support`` (true where the
 file says ``is_support``, ``is_anchor`` or ``is_fixed``) and only the *loaded* faces: faces with
 ``_is_loaded: false`` (RhinoVAULT openings) are dropped, their vertices are kept.
 Whatever cannot be used raises :class:`~compas_pneuform.errors.InputError` naming the file
@@ -66,7 +66,7 @@ def read_json(path):
         raise InputError("{}: cannot read ({})".format(path, e)) from None
 
 
-def read_mesh(path):
+def read_mesh(path, key_order=False):
     """Read a target or membrane mesh from any supported file.
 
     Parameters
@@ -74,6 +74,9 @@ def read_mesh(path):
     path : str or os.PathLike
         A ``.json`` file (RhinoVAULT session, compas_tna diagram, COMPAS or legacy mesh) or an
         ``.obj``/``.ply``/``.vtu``/``.vtk``/``.off``/``.stl`` file. Coordinates in metres.
+    key_order : bool, optional
+        List the vertices and faces in the order of their keys instead of the file's (see
+        :func:`mesh_from_data`).
 
     Returns
     -------
@@ -98,13 +101,13 @@ def read_mesh(path):
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
     if ext == ".json":
-        return mesh_from_data(read_json(path), source=path)
+        return mesh_from_data(read_json(path), source=path, key_order=key_order)
     if ext in MESHIO_EXTENSIONS:
         return _read_meshio(path)
     raise InputError("{}: unknown mesh format {!r} (use .json, {})".format(path, ext, ", ".join(MESHIO_EXTENSIONS)))
 
 
-def mesh_from_data(data, source="<inline>"):
+def mesh_from_data(data, source="<inline>", key_order=False):
     """Build a mesh from JSON data of any supported kind (see the module docstring).
 
     Parameters
@@ -113,6 +116,11 @@ def mesh_from_data(data, source="<inline>"):
         Parsed JSON (a session, a ``{"dtype", "data"}`` wrapper or bare mesh data), or a mesh.
     source : str
         Named in error messages (the file path, or ``"<inline>"``).
+    key_order : bool, optional
+        List the vertices and faces in the order of their keys, whatever order ``data`` holds them
+        in (JSON written with sorted keys lists 0, 1, 10, 100, ...): the same mesh then has the same
+        numbering, hence gives the same solver paths, from a file as from memory. Scenes read their
+        targets so; by default the order of ``data`` is kept (per-face lists refer to it).
 
     Returns
     -------
@@ -127,11 +135,11 @@ def mesh_from_data(data, source="<inline>"):
         raise InputError("{}: no mesh found (expected a COMPAS mesh, a TNA diagram or a RhinoVAULT session)".format(source))
     thrust = [m for label, m in found if "thrust" in label.lower()]
     if thrust:
-        return _build(thrust[0], source)
+        return _build(thrust[0], source, key_order)
     if len(found) > 1:
         labels = ", ".join(label or "<root>" for label, _ in found)
         raise InputError("{}: session holds several meshes ({}) but no ThrustDiagram".format(source, labels))
-    return _build(found[0][1], source)
+    return _build(found[0][1], source, key_order)
 
 
 def _is_mesh_data(d):
@@ -182,7 +190,7 @@ def _key(value):
     raise ValueError(value)
 
 
-def _build(data, source):
+def _build(data, source, key_order=False):
     """A clean Mesh from COMPAS 2 or COMPAS 1 (legacy ``dva``/``dfa``) mesh data."""
     vdefault = _mapping(data.get("default_vertex_attributes") or data.get("dva"), "default_vertex_attributes", source)
     fdefault = _mapping(data.get("default_face_attributes") or data.get("dfa"), "default_face_attributes", source)
@@ -237,7 +245,7 @@ def _build(data, source):
             concrete["area_load"], (int, float)) and math.isfinite(concrete["area_load"])):
         raise InputError("{}: attributes concrete={!r}, area_load={!r} (must be 'dead' or 'current' and N/m^2)".format(
             source, concrete.get("concrete"), concrete.get("area_load")))
-    return _assemble(vertices, faces, source, concrete, thickness)
+    return _assemble(vertices, faces, source, concrete, thickness, key_order)
 
 
 def _read_meshio(path):
@@ -267,7 +275,7 @@ def _read_meshio(path):
     return _assemble(vertices, faces, path)
 
 
-def _assemble(vertices, faces, source, attributes=None, thickness=None):
+def _assemble(vertices, faces, source, attributes=None, thickness=None, key_order=False):
     """Check the mesh (:func:`compas_pneuform.discrete.checks.check_mesh`) and build the Mesh."""
     if not faces:
         raise InputError("{}: mesh has no (loaded) faces".format(source))
@@ -275,11 +283,9 @@ def _assemble(vertices, faces, source, attributes=None, thickness=None):
         for v in fverts:
             if v not in vertices:
                 raise InputError("{}: face {} refers to missing vertex {}".format(source, fkey, v))
-    # key order, whatever order the file holds them in (JSON written with sorted keys lists 1, 10,
-    # 100, ...): the same mesh gives the same numbering, hence the same solver paths, from a file
-    # as from memory
-    vertices = dict(sorted(vertices.items()))
-    faces = dict(sorted(faces.items()))
+    if key_order:
+        vertices = dict(sorted(vertices.items()))
+        faces = dict(sorted(faces.items()))
     vkeys = list(vertices)
     index = {k: i for i, k in enumerate(vkeys)}
     check_mesh([vertices[k][0] for k in vkeys], [[index[v] for v in fverts] for fverts in faces.values()],

@@ -110,7 +110,7 @@ class FormworkScene(Data):
                  thickness=None, materials=3, settings=None, name=None, cables=None, units=None):
         super().__init__(name=name)
         # meshes pass through io so that they are checked and cleaned like files are
-        self.target = io.mesh_from_data(target, source="target") if isinstance(target, Mesh) else target
+        self.target = io.mesh_from_data(target, source="target", key_order=True) if isinstance(target, Mesh) else target
         self.supports = supports
         if effects is not None and not (isinstance(effects, list) and all(isinstance(e, dict) for e in effects)):
             raise SceneError('effects: expected a list of {{"type": ..., ...}} objects, got {!r}'.format(effects))
@@ -396,14 +396,17 @@ def _check_number(value, name, positive=False):
 
 
 def _resolve_mesh(value, key, folder, source, sources):
+    # a target in key order (the same numbering, hence solver paths, from a file as from memory); a
+    # membrane in its file's order, which its per-face thickness list and simulate's x0 refer to
+    key_order = key == "target"
     if value is None or isinstance(value, Mesh):
         return value
     if isinstance(value, str):
         path = value if os.path.isabs(value) or folder is None else os.path.join(folder, value)
         sources.append(path)
-        return io.read_mesh(path)
+        return io.read_mesh(path, key_order=key_order)
     if isinstance(value, dict):
-        return io.mesh_from_data(value, source="{}: {} (inline)".format(source, key))
+        return io.mesh_from_data(value, source="{}: {} (inline)".format(source, key), key_order=key_order)
     raise SceneError("{}: {}: expected a file path or inline COMPAS mesh JSON, got {}".format(source, key, type(value).__name__))
 
 

@@ -22,6 +22,18 @@ Either setting may instead be a list of polylines of vertex keys of the target, 
 ``[[0, 1, 2, 3], [7, 8]]``: each consecutive pair of keys is an edge of the target that becomes
 a cable (a pair of keys is a polyline of one edge); ``[]`` or false selects none.
 
+Ties (``settings.materialise.ties``; default ``"auto"``): tension-only cables from membrane
+vertices straight down to anchors on the ground (the horizontal plane of the lowest support), as the
+restraining cables of restrained pneumatic formwork that pull the membrane towards the floor slab.
+A pressurised membrane alone bulges where the target is flatter than the pressure's hoop curve (a
+barrel's straight generators carry no load across them, so each section must be a hoop curve); a
+tie takes up the difference. ``true`` ties every free vertex higher than :data:`TIE_MIN_HEIGHT`
+of the target's rise above the ground, a list of vertex keys ties those; ``"auto"`` materialises
+without ties first and again with them when the grouped membrane misses the target after a
+converged per-face stage
+(:func:`compas_pneuform.workflow.compute.run_pipeline`). Each tie starts as the thinnest cord, just
+taut (:data:`TIE_PRESTRAIN`); its rest length is optimised with the membrane.
+
 Each cable's initial cord is the thinnest of :data:`~compas_pneuform.materialise.catalogue.CATALOGUE`
 that carries the fitted force within its working load and at a working strain
 (``cable_strain``); its initial rest length is the one at which the cable of that EA carries the
@@ -36,7 +48,13 @@ from ..discrete.triangulation import face_areas, face_edges
 from ..errors import SceneError
 from .catalogue import CATALOGUE, required_cord, rest_length_for_force
 
-__all__ = ["CableSelection", "membrane_share", "select_cables", "size_cables"]
+__all__ = ["CableSelection", "TIE_MIN_HEIGHT", "TIE_PRESTRAIN", "add_ties", "membrane_share", "select_cables",
+           "size_cables", "tie_vertices"]
+
+#: A vertex lower than this fraction of the target's rise above the ground gets no tie (``ties: true``).
+TIE_MIN_HEIGHT = 0.1
+#: Start strain of a tie: just taut, so that its rest length has a gradient.
+TIE_PRESTRAIN = 1e-4
 
 
 class CableSelection(NamedTuple):
@@ -49,7 +67,8 @@ class CableSelection(NamedTuple):
     edge_index : ndarray of int (m,)
         Row of each cable in the fitted network's edges.
     kind : list of str
-        ``"edge"`` (free boundary), ``"crease"`` (force above the membrane's capacity) or ``"given"``.
+        ``"edge"`` (free boundary), ``"crease"`` (force above the membrane's capacity), ``"given"``
+        or ``"tie"`` (a vertex tied to an anchor: its row is ``(i, -1 - j)``, j the anchor).
     forces : ndarray (m,)
         Fitted force of each cable (N).
     lengths : ndarray (m,)
@@ -60,6 +79,8 @@ class CableSelection(NamedTuple):
         Axial stiffness (N).
     rest_lengths : ndarray (m,)
         Rest length at which the cable carries its fitted force on the target (m).
+    anchors : ndarray (k, 3) or None
+        The ties' anchors (m); their rows have ``edge_index`` -1 and fitted force 0.
     """
 
     edges: np.ndarray
@@ -70,6 +91,12 @@ class CableSelection(NamedTuple):
     cord: np.ndarray
     EA: np.ndarray
     rest_lengths: np.ndarray
+    anchors: np.ndarray = None
+
+    @property
+    def edge_rows(self):
+        """Mask of the cables on edges of the network (all but the ties)."""
+        return np.asarray(self.edge_index) >= 0
 
 
 def tributary_widths(vertices, faces, edges):
@@ -231,6 +258,64 @@ def size_cables(rows, kind, *, vertices, edges, forces, strain=0.005, safety_fac
     return CableSelection(E, np.asarray(rows, int), list(kind), F, L, cord, EA, l0)
 
 
+def tie_vertices(vertices, fixed, keys, ties):
+    """Rows of ``vertices`` to tie (see the module docstring) and the ground level (m).
+
+    Parameters
+    ----------
+    vertices : array_like (n, 3)
+        Target vertices (m).
+    fixed : array_like of int
+        Supported vertices.
+    keys : list
+        Vertex key of each row (for a list of keys).
+    ties : bool or list of keys
+
+    Returns
+    -------
+    (ndarray of int, float)
+    """
+    V = np.asarray(vertices, dtype=float)
+    fixed = np.unique(np.asarray(fixed, dtype=int))
+    ground = float(V[fixed, 2].min())
+    if isinstance(ties, (list, tuple)):
+        index = {key: i for i, key in enumerate(keys)}
+        rows = []
+        for k in ties:
+            if k not in index:
+                raise SceneError("settings.materialise.ties: vertex key {!r} is not a vertex of the target".format(k))
+            if index[k] in set(fixed.tolist()):
+                raise SceneError("settings.materialise.ties: vertex {!r} is a support".format(k))
+            if V[index[k], 2] <= ground:
+                raise SceneError("settings.materialise.ties: vertex {!r} is not above the ground (z = {:g} m, the "
+                                 "lowest support)".format(k, ground))
+            rows.append(index[k])
+        return np.unique(np.array(rows, dtype=int)), ground
+    if not ties:
+        return np.zeros(0, dtype=int), ground
+    free = np.setdiff1d(np.arange(len(V)), fixed)
+    rise = float(V[:, 2].max()) - ground
+    return free[V[free, 2] - ground > TIE_MIN_HEIGHT * rise], ground
+
+
+def add_ties(selection, rows, ground, *, vertices, catalogue=CATALOGUE, prestrain=TIE_PRESTRAIN):
+    """``selection`` (a :class:`CableSelection` or None) with a tie from each of ``rows`` of
+    ``vertices`` straight down to an anchor at height ``ground`` (m): the thinnest cord, rest length
+    ``l / (1 + prestrain)``."""
+    V = np.asarray(vertices, dtype=float)
+    rows = np.asarray(rows, dtype=int)
+    anchors = V[rows].copy()
+    anchors[:, 2] = ground
+    L = V[rows, 2] - ground
+    k = len(rows)
+    ties = CableSelection(np.stack([rows, -1 - np.arange(k)], axis=1), np.full(k, -1), ["tie"] * k, np.zeros(k), L,
+                          np.zeros(k, dtype=int), np.full(k, catalogue[0].EA), L / (1.0 + prestrain), anchors)
+    if selection is None or not len(selection.edges):
+        return ties
+    return CableSelection(*(np.concatenate([np.asarray(a), np.asarray(b)]) if not isinstance(a, list) else a + b
+                            for a, b in zip(selection[:-1], ties[:-1])), anchors)
+
+
 def membrane_share(*, vertices, faces, edges, forces, rows):
     """Edge forces for the membrane's initial thickness (eqs 15-17) when ``rows`` are cables (N).
 
@@ -242,6 +327,8 @@ def membrane_share(*, vertices, faces, edges, forces, rows):
     if not len(rows):
         return F
     w = tributary_widths(np.asarray(vertices, dtype=float), faces, edges)
+    rows = np.asarray(rows, dtype=int)
+    rows = rows[rows >= 0]  # ties are on no edge
     other = np.ones(len(F), dtype=bool)
     other[rows] = False
     n = F[other & (w > 0)] / w[other & (w > 0)]

@@ -260,6 +260,12 @@ class MaterialiseProblem:
         cable-force term (see the module docstring). Cables with a target of 0 are not in it.
     cable_force_weight : float
         Weight w_c of the cable-force term (0: none; needs ``cable_forces``).
+    anchors : array_like (k, 3), optional
+        Ties: fixed points (m, e.g. on the ground under the membrane) appended to the FEM vertices
+        after the triangulation's (:attr:`anchor_index`); a cable row ``(i, -1 - j)`` joins target
+        vertex i to anchor j (a tension-only tie, with its EA and rest length like any cable).
+        Anchors are held where they are (their rest positions do not scale with r) and carry no
+        membrane, load or deviation.
     """
 
     def __init__(
@@ -287,6 +293,7 @@ class MaterialiseProblem:
         taut_pretension=1.0e4,
         cable_forces=None,
         cable_force_weight=0.0,
+        anchors=None,
     ):
         if objective not in ("surface", "vertex"):
             raise InputError(f"materialise: objective must be 'surface' or 'vertex', got {objective!r}")
@@ -318,7 +325,15 @@ class MaterialiseProblem:
             raise InputError(f"materialise: taut_weight must be >= 0, got {taut_weight!r}")
         if not (np.isfinite(self.taut_pretension) and self.taut_pretension >= 0):
             raise InputError(f"materialise: taut_pretension must be >= 0 Pa, got {taut_pretension!r}")
-        self.target = self.tri.vertices  # (N, 3) target incl. centroids
+        self.target = self.tri.vertices  # (N, 3) target incl. centroids (and anchors, below)
+        self.supports = self.fixed  # the target's supports; self.fixed also holds the anchors
+        self.n_membrane = len(self.target)  # FEM vertices of the membrane; anchors after them
+        self.anchors = np.zeros((0, 3)) if anchors is None else np.asarray(anchors, dtype=float).reshape(-1, 3)
+        if not np.all(np.isfinite(self.anchors)):
+            raise InputError("materialise: anchors must be finite points (m)")
+        if len(self.anchors):
+            self.target = np.vstack([self.target, self.anchors])
+            self.fixed = np.concatenate([self.supports, self.anchor_index(np.arange(len(self.anchors)))])
         T, F = len(self.tri.triangles), len(self.faces)
         self.P = sp.csr_matrix((np.ones(T), (np.arange(T), self.tri.face)), shape=(T, F))
         self.L = face_laplacian(self.faces)
@@ -326,12 +341,21 @@ class MaterialiseProblem:
         self.area = face_areas(self.tri.vertices[:n], self.faces)
         e, _, _ = face_edges(self.faces)
         self.h = float(np.linalg.norm(self.target[e[:, 1]] - self.target[e[:, 0]], axis=1).mean())
-        self.centre = self.target[self.fixed].mean(axis=0) if centre is None else np.asarray(centre, float)
-        self.d_rest_dr = (self.target - self.centre).ravel()
+        self.centre = self.target[self.supports].mean(axis=0) if centre is None else np.asarray(centre, float)
+        d_rest_dr = self.target - self.centre
+        d_rest_dr[self.n_membrane:] = 0.0  # anchors do not scale
+        self.d_rest_dr = d_rest_dr.ravel()
         self.measured = np.ones(n, dtype=bool)
-        self.measured[self.fixed] = False
-        self.cables = np.zeros((0, 2), dtype=int) if cables is None else np.asarray(cables, dtype=int).reshape(-1, 2)
-        if len(self.cables) and (self.cables.min() < 0 or self.cables.max() >= n):
+        self.measured[self.supports] = False
+        self.cables = np.zeros((0, 2), dtype=int) if cables is None else np.asarray(cables, dtype=int).reshape(-1, 2).copy()
+        tie = self.cables < 0
+        if tie.any():
+            j = -1 - self.cables[tie]
+            if j.max() >= len(self.anchors) or tie[:, 0].any():
+                raise InputError(f"materialise: a tie (cable row (i, -1 - j)) names anchor {int(j.max())} of "
+                                 f"{len(self.anchors)}, or has its anchor first")
+            self.cables[tie] = self.anchor_index(j)
+        if len(self.cables) and (self.cables[~tie].min(initial=0) < 0 or self.cables[~tie].max(initial=0) >= n):
             raise InputError(f"materialise: a cable vertex index is outside 0..{n - 1}")
         self.model = MembraneModel(
             rest_vertices=self.target, triangles=self.tri.triangles, fixed=self.fixed, E=self.E, nu=self.nu,
@@ -419,7 +443,10 @@ class MaterialiseProblem:
         """Rest shape for the uniform strain c: the target scaled by r = 1 / (1 + c) (m), plus an
         optional per-vertex ``offset`` (N, 3) (m) when the rest shape is free."""
         rest = scaled_rest(self.target, self.centre, 1.0 / (1.0 + strain))
-        return rest if offset is None else rest + np.asarray(offset, dtype=float).reshape(rest.shape)
+        if offset is not None:
+            rest = rest + np.asarray(offset, dtype=float).reshape(rest.shape)
+        rest[self.n_membrane:] = self.anchors  # anchors are held where they are
+        return rest
 
     def equilibrium(self, tau, strain, pressure, *, offset=None, x0=None, cable_rest_length=None):
         """FEM equilibrium for (tau, c, p[, offset]), warm-started from the previous one.
@@ -485,7 +512,7 @@ class MaterialiseProblem:
             S = self.target[: self.n].copy()
         else:
             S = np.asarray(self.surface.closest(P)[0], dtype=float)
-        S[self.fixed] = P[self.fixed]
+        S[self.supports] = P[self.supports]
         return S, np.linalg.norm(P - S, axis=1)
 
     def surface_deviation(self, X):
@@ -493,8 +520,16 @@ class MaterialiseProblem:
         return self.distance_all(np.asarray(X)[: self.n])
 
     def distance_all(self, X):
-        """Distance of every given point (e.g. all FEM vertices) to the target surface (m)."""
-        return self.surface.distance(np.asarray(X, float))
+        """Distance of every given point (e.g. all FEM vertices) to the target surface (m); 0 at the
+        anchors when ``X`` holds every FEM vertex."""
+        X = np.asarray(X, float)
+        if len(self.anchors) and len(X) == len(self.target):
+            return np.concatenate([self.surface.distance(X[: self.n_membrane]), np.zeros(len(self.anchors))])
+        return self.surface.distance(X)
+
+    def anchor_index(self, j):
+        """FEM vertex index of anchor ``j`` (int or array)."""
+        return self.n_membrane + np.asarray(j, dtype=int)
 
     def tension_field(self, vertices, rest_vertices):
         """Tension field, stresses and strains of the FEM state ``vertices`` of ``rest_vertices`` (N, 3) m.

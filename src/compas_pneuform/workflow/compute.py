@@ -31,9 +31,11 @@ from ..materialise import MaterialiseProblem
 from ..materialise import cable_net
 from ..materialise import initial_materialisation
 from ..materialise import optimise
+from ..materialise.hybrid import add_ties
 from ..materialise.hybrid import membrane_share
 from ..materialise.hybrid import select_cables
 from ..materialise.hybrid import size_cables
+from ..materialise.hybrid import tie_vertices
 from ..materialise.problem import principal_strains
 from ..scene import FormworkScene
 from .continuation import exponents
@@ -274,7 +276,7 @@ def hybrid_cables(fit, settings, mat, selection=None):
                        strain=float(settings.cable_strain), safety_factor=float(settings.cable_safety_factor))
 
 
-def materialise_stage(fit, settings, mat, say, coarse=None, cables=None):
+def materialise_stage(fit, settings, mat, say, coarse=None, cables=None, ties=None):
     """Initial materialisation (eqs 15-17), then the per-face optimisation (eq 18) and its
     max-deviation (power mean) ladder; see :func:`compas_pneuform.pipeline.run`.
 
@@ -287,11 +289,20 @@ def materialise_stage(fit, settings, mat, say, coarse=None, cables=None):
     from that result carried over (:func:`~compas_pneuform.workflow.multilevel.prolonged_start`),
     with the last exponent of the ladder only and the coarse level's rest-offset bound; when that
     start has no equilibrium, the stage runs as without ``coarse``. ``cables`` (rows of
-    ``fit.edges``, kinds) replaces the selection of the hybrid materialisation."""
+    ``fit.edges``, kinds) replaces the selection of the hybrid materialisation. ``ties`` (true,
+    false or a list of vertex keys; default ``settings.ties``, ``"auto"`` meaning none here): the
+    vertices tied to anchors on the ground (:func:`~compas_pneuform.materialise.hybrid.tie_vertices`);
+    with ties the stage does not start from a coarser level."""
     t0 = time.perf_counter()
     scene, span_ = fit.scene, fit.span
     bounds = tuple(map(float, settings.bounds))
     cables = hybrid_cables(fit, settings, mat, cables)
+    ties = settings.ties if ties is None else ties
+    if ties is not False and ties != "auto":
+        rows, ground = tie_vertices(fit.vertices, fit.fixed, fit.keys, ties)
+        if len(rows):
+            cables = add_ties(cables, rows, ground, vertices=fit.vertices)
+            coarse = None
     forces = fit.forces if cables is None else membrane_share(vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
                                                                 forces=fit.forces, rows=cables.edge_index)
     init = initial_materialisation(forces, target_vertices=fit.vertices, faces=fit.faces, edges=fit.edges,
@@ -305,7 +316,8 @@ def materialise_stage(fit, settings, mat, say, coarse=None, cables=None):
         rest_smoothing=settings.rest_smoothing, objective=settings.objective,
         **({} if cables is None else {"cables": cables.edges, "cable_EA": cables.EA,
                                       "cable_rest_length": cables.rest_lengths, "cable_forces": cables.forces,
-                                      "cable_force_weight": settings.cable_force_weight}),
+                                      "cable_force_weight": settings.cable_force_weight,
+                                      "anchors": cables.anchors}),
         wrinkling=bool(mat["wrinkling"]),
         taut_weight=settings.taut_weight, taut_pretension=settings.taut_pretension,
     )
@@ -321,15 +333,16 @@ def materialise_stage(fit, settings, mat, say, coarse=None, cables=None):
            "change_tol": float(settings.change_tol), "change_window": int(settings.change_window),
            "precondition": bool(settings.precondition)}
     if cables is not None:  # the scale of each cable's rest-length variable: its working strain at the start
-        bkw["cable_strain"] = np.maximum(cables.forces / cables.EA, 1e-4)
+        bkw["cable_strain"] = np.where(cables.edge_rows, np.maximum(cables.forces / cables.EA, 1e-4),
+                                       float(settings.tie_range))
     say.begin("initial")
     ev0, tau0, strain0, pressure0, repair = repaired_start(problem, init, scene.pressure, settings, say,
                                                            free_boundary(fit), fit.keys)
     initial_field = problem.tension_field(ev0.vertices, problem.rest_vertices(strain0))
     d0 = float(problem.surface_deviation(ev0.vertices).max())
     say("materialise", "initial materialisation: r = {:.5f}, max deviation {:.4g} m{}".format(
-        1.0 / (1.0 + strain0), d0, "" if cables is None else ", {} cables ({} at free edges, {} at creases)".format(
-            len(cables.kind), cables.kind.count("edge"), cables.kind.count("crease"))))
+        1.0 / (1.0 + strain0), d0, "" if cables is None else ", {} cables ({} at free edges, {} at creases, {} ties)".format(
+            len(cables.kind), cables.kind.count("edge"), cables.kind.count("crease"), cables.kind.count("tie"))))
     say.begin("materialise")
     laddered = float(settings.norm) != 2.0 and int(settings.norm_maxiter) > 0 and not ga
     norm = float(settings.norm)
@@ -439,7 +452,8 @@ def coarse_plan(scene, ms, say):
     """Fit each coarser level of a scene, coarsest first, each from the force densities of the one
     below; None when the target is no subdivision, coarse to fine is off, or a coarse fit fails
     (then the scene is solved on its own mesh, with a warning)."""
-    chain = levels(scene, ms.coarse_faces) if ms.coarse_to_fine and ms.method != "ga" else []
+    tied = ms.ties is not False and ms.ties != "auto"  # ties start on the finest level
+    chain = levels(scene, ms.coarse_faces) if ms.coarse_to_fine and ms.method != "ga" and not tied else []
     if not chain:
         return None
     fits, records, below = [None] * len(chain), [], None
@@ -519,6 +533,33 @@ def carried_forcedensities(coarse_fit, c, scene):
     return prolonged_forcedensities(c, coarse_fit.edges, coarse_fit.forcedensities, mesh_arrays(scene.target)[2])
 
 
+def with_ties(fit, ms, mat, say, mstage, gstage, materials):
+    """``settings.materialise.ties: "auto"``: the grouped membrane ``gstage`` missed the target after a
+    converged per-face stage, so the stages run again with every free vertex tied to the ground
+    (:mod:`~compas_pneuform.materialise.hybrid`); the result with the lower grouped max deviation is
+    kept (the stages as they were when the ties do not lower it, or fail)."""
+    span_, target = fit.span, float(ms.target_ratio) * fit.span
+    rows, _ = tie_vertices(fit.vertices, fit.fixed, fit.keys, True)
+    if not len(rows):
+        return mstage, gstage
+    say("materialise", "the grouped membrane misses the target ({:.3%} of span > {:.3%}): materialise again with {} "
+        "ties to the ground".format(gstage.result.max_deviation / span_, float(ms.target_ratio), len(rows)))
+    try:
+        tied = materialise_stage(fit, ms, mat, say, ties=True)
+        tied.levels = mstage.levels
+        tgroup = group_stage(tied, materials, ms, say, target=target)
+    except PneuformError as e:
+        say("grouped", "with ties: {}; the result without ties is kept".format(one_line(e)))
+        return mstage, gstage
+    if not tgroup.result.max_deviation < gstage.result.max_deviation:
+        say("grouped", "ties did not lower the grouped max deviation ({:.4g} m, without: {:.4g} m): the result without "
+            "ties is kept".format(tgroup.result.max_deviation, gstage.result.max_deviation))
+        return mstage, gstage
+    say("grouped", "with ties: grouped max deviation {:.4g} m ({:.3%} of span; without: {:.3%})".format(
+        tgroup.result.max_deviation, tgroup.result.max_deviation / span_, gstage.result.max_deviation / span_))
+    return tied, tgroup
+
+
 def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
     """fit -> initial -> optimise -> group of a scene, without any file.
 
@@ -554,6 +595,10 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
         stage = "group"
         say.begin("group")
         gstage = group_stage(mstage, int(scene.materials), ms, say, target=float(ms.target_ratio) * fit.span)
+        # a converged per-face optimum that misses: the membrane cannot form the target by itself
+        if (ms.ties == "auto" and mstage.result.converged
+                and gstage.result.max_deviation > float(ms.target_ratio) * fit.span):
+            mstage, gstage = with_ties(fit, ms, mat, say, mstage, gstage, int(scene.materials))
     except StageFailure as e:
         e.partial["fit"] = fit
         raise

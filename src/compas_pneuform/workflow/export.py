@@ -207,6 +207,8 @@ def write_figures(result, path):
     plotting.plot_forcedensities(path("fig_forcedensities.png"), vertices=fit.fitted_vertices, edges=fit.edges,
                                  forcedensities=fit.forcedensities, fixed=fit.fixed, reactions=fit.reactions)
     cables = result.problem.cables if len(result.problem.cables) else None  # hybrid: drawn over the membrane
+    if len(result.problem.anchors):  # ties: drawn down to their anchors, the last FEM vertices
+        n = len(opt.vertices)
     plotting.plot_thickness(path("fig_thickness.png"), vertices=opt.vertices[:n], faces=faces,
                             thickness=opt.relative_thickness, bounds=bounds, cables=cables, cable_forces=opt.cable_forces)
     plotting.plot_thickness(path("fig_grouped.png"), vertices=grp.vertices[:n], faces=faces,

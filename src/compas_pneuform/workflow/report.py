@@ -236,7 +236,8 @@ def fem_section(res, span, target):
 def hybrid_cable_records(result):
     """One record per cable of the grouped hybrid materialisation (``edge_cables.json``), or None.
 
-    ``vertices`` the two vertex keys, ``kind`` (edge / crease / given), ``size`` the cord's name,
+    ``vertices`` the two vertex keys (a tie: the one it holds, and ``anchor`` [x, y, z] its anchor in the
+    scene's coordinates and units), ``kind`` (edge / crease / given / tie), ``size`` the cord's name,
     ``diameter`` m, ``EA`` N, ``rest_length`` m (to cut), ``length`` m (at equilibrium),
     ``force`` N, ``fitted_force`` N, ``strain`` (l - l0) / l0, ``working_load`` N and
     ``utilisation`` force / working load (``overloaded`` when above 1).
@@ -246,11 +247,14 @@ def hybrid_cable_records(result):
         return None
     keys, sf = result.fit.keys, float(result.settings.cable_safety_factor)
     out = []
+    scene = result.scene
     for j, (u, v) in enumerate(sel.edges):
         cord = CATALOGUE[int(cords[j])]
         F, l0, e = float(grp.cable_forces[j]), float(grp.cable_rest_length[j]), float(grp.cable_strain[j])
         wl = cord.working_load(sf)
-        out.append({"vertices": [keys[int(u)], keys[int(v)]], "kind": sel.kind[j], "size": cord.name,
+        where = {"vertices": [keys[int(u)]], "anchor": ((sel.anchors[-1 - int(v)] + scene.origin) / scene.length_scale
+                                                        ).tolist()} if v < 0 else {"vertices": [keys[int(u)], keys[int(v)]]}
+        out.append({**where, "kind": sel.kind[j], "size": cord.name,
                     "diameter": cord.diameter, "EA": float(grp.cable_EA[j]), "rest_length": l0, "length": l0 * (1.0 + e),
                     "force": F, "fitted_force": float(sel.forces[j]), "strain": e, "working_load": wl,
                     "utilisation": F / wl, "overloaded": bool(F > wl)})
@@ -260,7 +264,7 @@ def hybrid_cable_records(result):
 def hybrid_cables_report(result):
     """The ``cables.hybrid`` section of ``report.json``: the cables of the grouped membrane + cables.
 
-    ``count``, ``edge`` / ``crease`` / ``given`` counts, ``sizes`` (one record per standard cord:
+    ``count``, ``edge`` / ``crease`` / ``given`` / ``tie`` counts, ``sizes`` (one record per standard cord:
     name, diameter m, EA N, breaking load N, working load N, count, length m), ``total_length`` m
     (rest lengths), ``max_force`` N, ``max_strain``, ``utilisation_max`` (force / working load),
     ``overloaded`` (indices of the cables above their working load), ``safety_factor``,
@@ -284,6 +288,7 @@ def hybrid_cables_report(result):
         "edge": sum(r["kind"] == "edge" for r in records),
         "crease": sum(r["kind"] == "crease" for r in records),
         "given": sum(r["kind"] == "given" for r in records),
+        "tie": sum(r["kind"] == "tie" for r in records),
         "sizes": sizes,
         "total_length": float(sum(r["rest_length"] for r in records)),
         "max_force": float(max(r["force"] for r in records)),

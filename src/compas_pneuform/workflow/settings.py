@@ -45,6 +45,7 @@ class Settings:
 
     section = ""
     flag_or_list = ()
+    any_kind = ()  # checked by validate() only
 
     @classmethod
     def from_scene(cls, scene, overrides=None):
@@ -56,7 +57,7 @@ class Settings:
                 raise SceneError("settings.{}.{}: unknown setting (known: {})".format(
                     cls.section, key, ", ".join(sorted(known))))
             # a flag that may also be a list (of vertex-key polylines) is checked by validate()
-            flexible = key in cls.flag_or_list and isinstance(value, (list, tuple))
+            flexible = key in cls.flag_or_list and isinstance(value, (list, tuple)) or key in cls.any_kind
             check_value("settings.{}.{}".format(cls.section, key), value, None if flexible else known[key])
         settings = cls(**given)
         settings.validate()
@@ -144,10 +145,18 @@ class MaterialiseSettings(Settings):
     cord as its minimum breaking force / this factor (:mod:`compas_pneuform.materialise.catalogue`);
     ``cable_force_weight`` the weight of the term that keeps each cable's force at its fitted force
     (:mod:`compas_pneuform.materialise.problem`; 0: none).
+
+    Ties (:mod:`compas_pneuform.materialise.hybrid`): ``ties`` ``"auto"`` (default: materialise
+    without ties, and again with them when the grouped membrane misses ``target_ratio`` after a
+    converged per-face stage), true
+    (tie every free vertex higher than a tenth of the rise above the lowest support, straight down
+    to an anchor at that level), false, or a list of vertex keys to tie; ``tie_range`` the largest
+    strain by which the optimiser may shorten a tie's rest length below its start.
     """
 
     section = "materialise"
     flag_or_list = ("edge_cables", "crease_cables")
+    any_kind = ("ties",)
     bounds: tuple = (0.12, 1.2)
     smoothing: float = 1e-3
     rest: str = "free"
@@ -179,6 +188,8 @@ class MaterialiseSettings(Settings):
     cable_strain: float = 0.005
     cable_safety_factor: float = 2.5
     cable_force_weight: float = 0.0
+    ties: object = "auto"
+    tie_range: float = 0.02
     taut_weight: float = 1000.0
     taut_pretension: float = 1.0e4
     change_tol: float = 1e-3
@@ -202,6 +213,11 @@ class MaterialiseSettings(Settings):
                                                   and 0 < self.crease_angle < 180):
             raise SceneError("settings.materialise.crease_angle: expected a fold in degrees in (0, 180), got {!r}".format(
                 self.crease_angle))
+        if not (isinstance(self.ties, (bool, list, tuple)) or self.ties == "auto"):
+            raise SceneError("settings.materialise.ties: expected \"auto\", true, false or a list of vertex keys, got "
+                             "{!r}".format(self.ties))
+        if not 0 < self.tie_range < 0.5:
+            raise SceneError("settings.materialise.tie_range: expected a strain in (0, 0.5), got {!r}".format(self.tie_range))
         if self.cable_sizes < 1:
             raise SceneError("settings.materialise.cable_sizes: expected at least 1, got {}".format(self.cable_sizes))
         if not 0 < self.cable_strain < 0.1:
