@@ -62,3 +62,25 @@ def test_ftarget_keeps_a_fit_that_reaches_it():
     b, hb = run_lm(pb, s, sb, active, 50, fsmall, ftarget=ftarget)
     assert a.converged and b.converged and a.f <= fsmall
     assert a.iterations == b.iterations and ha == hb
+
+
+def test_a_fit_that_levenberg_marquardt_leaves_short_goes_on_with_lbfgsb():
+    """A compas_tna vault of 12 x 8 m supported on three sides, the fourth (straight) side free: the
+    free edge's vertices switch between faces and Levenberg-Marquardt finds no descent along its path
+    at about 1.5 % of the span (the fit stopped there, not converged); L-BFGS-B on the true objective
+    goes on from its result to the deviation criterion."""
+    diagrams = pytest.importorskip("compas_tna.diagrams")
+    equilibrium = pytest.importorskip("compas_tna.equilibrium")
+    from compas_pneuform.scene import FormworkScene
+    from compas_pneuform.workflow.compute import fit_stage
+
+    form = diagrams.FormDiagram.create_ortho(nx=12, ny=8, x_span=(0.0, 12.0), y_span=(0.0, 8.0), supports="all")
+    for key in form.vertices():
+        x, y, _ = form.vertex_coordinates(key)
+        rim = abs(x) < 1e-6 or abs(x - 12.0) < 1e-6 or abs(y) < 1e-6 or abs(y - 8.0) < 1e-6
+        form.vertex_attribute(key, "is_support", rim and not (abs(y - 8.0) < 1e-6 and 1e-6 < x < 12.0 - 1e-6))
+    equilibrium.vertical_from_zmax(form, 3.0, kmax=200)
+    effects = [{"type": "pressure", "pressure": 1000.0}, {"type": "concrete", "thickness": 0.02, "density": 1600.0}]
+    report = fit_stage(FormworkScene(target=form, supports="mesh", effects=effects)).to_report()
+    assert report["converged"] and report["criterion"] == "deviation", report["message"]
+    assert report["max_deviation_ratio"] <= 1e-4

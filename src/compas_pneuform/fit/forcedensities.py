@@ -58,7 +58,7 @@ from scipy.optimize import minimize
 from tqdm.auto import tqdm
 
 from ..discrete.surface import TriangleSurface
-from ..errors import ConvergenceError, InputError, NoEquilibriumError, SingularSystemError
+from ..errors import ConvergenceError, InputError, NoEquilibriumError, PneuformError, SingularSystemError
 from ..fdm.equilibrium import EquilibriumResult, FDMData
 from .certificate import Certificate, certify
 from .methods import gradient_descent, levenberg_marquardt, outer_loop, projected_stationarity
@@ -102,6 +102,38 @@ class FitResult(NamedTuple):
     fixed_edges: np.ndarray = None
     certificate: "Certificate" = None
     criterion: str = None
+
+
+#: Rounds of L-BFGS-B, then Levenberg-Marquardt again, after a Levenberg-Marquardt fit that stopped short.
+FALLBACKS = 1
+
+
+def _lbfgsb(problem, s0, sbounds, active, maxiter, tol, fscale, after_iteration):
+    """L-BFGS-B on the log force densities of the ``active`` edges from ``s0``: (best s, its objective,
+    iterations, its equilibrium (n, 3) m or None)."""
+    best = {"f": np.inf, "s": np.array(s0, dtype=float), "g": np.zeros(int(active.sum())), "x": None}
+    s_all = np.array(s0, dtype=float)
+
+    def fun(sa):
+        ss = s_all.copy()
+        ss[active] = sa
+        qq = np.exp(ss)
+        try:
+            f, g, _ = problem.value_and_grad(qq)
+        except (NoEquilibriumError, ConvergenceError):
+            # no equilibrium (e.g. above the pressure ceiling): a high value makes the line search
+            # step back; the last gradient keeps the optimiser from reading a stationary point
+            problem.forget_start()
+            return 1e3 * max(best["f"] / fscale, 1.0), best["g"]
+        best["g"] = (g * qq)[active] / fscale
+        if f < best["f"]:
+            best["f"], best["s"], best["x"] = f, ss, problem.x
+        return f / fscale, best["g"]
+
+    r = minimize(fun, s_all[active], jac=True, method="L-BFGS-B", bounds=[sbounds] * int(active.sum()),
+                 callback=lambda sa: after_iteration(best["s"], best["f"]),
+                 options={"maxiter": maxiter, "ftol": tol, "gtol": tol, "maxcor": 20})
+    return best["s"], best["f"], int(r.nit), best["x"]
 
 
 def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, target_triangles=None,
@@ -242,6 +274,17 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
         if callback is not None:
             callback(len(history), np.exp(s), f)
 
+    def stopped_short(qq):
+        """(The fit at ``qq`` meets none of the convergence criteria below, its objective)."""
+        try:
+            f, g, res = problem.value_and_grad(qq)
+        except PneuformError:
+            return False, np.inf
+        dev = surface.closest(res.vertices)[1] if surface is not None else np.linalg.norm(res.vertices - tv, axis=1)
+        within = deviation_tol > 0 and float(dev[data.free].max(initial=0.0)) <= deviation_tol
+        stationary = projected_stationarity(f, g * qq, np.log(qq), sbounds, active) <= gtol
+        return not (f <= fmatch or within or stationary), f
+
     outer = 0
     if method == "lm":
         s, iterations = np.log(q), 0
@@ -262,8 +305,27 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
             else:
                 problem.forget_start()
         if objective == "surface":
-            s, outer, its = outer_loop(problem, s, sbounds, maxiter - iterations, tol, after_iteration, fsmall, gtol,
-                                        active, deviation_tol)
+            for attempt in range(FALLBACKS + 1):
+                s, o, its = outer_loop(problem, s, sbounds, maxiter - iterations, tol, after_iteration, fsmall, gtol,
+                                       active, deviation_tol)
+                iterations, outer = iterations + its, outer + o
+                short, f_lm = stopped_short(np.exp(s))
+                if not (short and iterations < maxiter and attempt < FALLBACKS):
+                    break
+                # the features refreshed by the outer loop can leave Levenberg-Marquardt no descent
+                # along its path while the true objective still has one (vertices on a free edge
+                # switching between faces): L-BFGS-B on the true objective goes on from there, and
+                # Levenberg-Marquardt again from its result (with a fresh damping)
+                x_lm = problem.x  # the warm start of the next solve if the LM point stays the result
+                s_lb, f_lb, its_lb, x_lb = _lbfgsb(problem, s, sbounds, active, maxiter - iterations, tol, fscale,
+                                                   after_iteration)
+                iterations += its_lb
+                if not f_lb < f_lm:
+                    problem.warm_start(x_lm)
+                    break
+                s = s_lb
+                problem.warm_start(x_lb)
+            its = 0
         else:
             out = levenberg_marquardt(problem, problem.model(None), s, sbounds, maxiter, tol, after_iteration,
                                        fsmall, gtol, active)
@@ -271,30 +333,8 @@ def fit_forcedensities(*, vertices, edges, fixed, faces=(), target_vertices, tar
         iterations += its
         q = np.exp(s)
     elif method == "lbfgsb":
-        best = {"f": np.inf, "s": np.log(q), "g": np.zeros(int(active.sum()))}
-        s_all = np.log(q)
-
-        def fun(sa):
-            ss = s_all.copy()
-            ss[active] = sa
-            qq = np.exp(ss)
-            try:
-                f, g, _ = problem.value_and_grad(qq)
-            except (NoEquilibriumError, ConvergenceError):
-                # no equilibrium (e.g. above the pressure ceiling): a high value makes the line search
-                # step back; the last gradient keeps the optimiser from reading a stationary point
-                problem.forget_start()
-                return 1e3 * max(best["f"] / fscale, 1.0), best["g"]
-            best["g"] = (g * qq)[active] / fscale
-            if f < best["f"]:
-                best["f"], best["s"] = f, ss
-            return f / fscale, best["g"]
-
-        r = minimize(fun, s_all[active], jac=True, method="L-BFGS-B", bounds=[sbounds] * int(active.sum()),
-                     callback=lambda sa: after_iteration(best["s"], best["f"]),
-                     options={"maxiter": maxiter, "ftol": tol, "gtol": tol, "maxcor": 20})
-        iterations = int(r.nit)
-        q = np.exp(best["s"])
+        s, _, iterations, _ = _lbfgsb(problem, np.log(q), sbounds, active, maxiter, tol, fscale, after_iteration)
+        q = np.exp(s)
     else:
         q, iterations = gradient_descent(problem, q, lo, hi, maxiter, tol, step, active, after_iteration)
     if bar is not None:
