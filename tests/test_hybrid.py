@@ -321,6 +321,27 @@ def test_cross_vault_on_four_corners_materialises(cross_run):
     for stage in ("fit", "materialise", "grouped"):
         assert report[stage]["converged"], (stage, report[stage].get("message"))
     assert elapsed < 180.0
+    # the free arches of the membrane lie on the arches of the design, not only on its surface: the
+    # distance of each free boundary vertex to the target's boundary, sampled densely along its edges
+    target = result.scene.target
+    keys = list(result.fit.keys)
+    rim = [e for e in target.edges() if target.is_edge_on_boundary(e)]
+    samples = np.concatenate([np.linspace(target.vertex_coordinates(u), target.vertex_coordinates(v), 2001) for u, v in rim])
+    free = [k for k in target.vertices_on_boundary() if not target.vertex_attribute(k, "is_support")]
+    d = [np.linalg.norm(samples - grouped.vertices[keys.index(k)], axis=1).min() for k in free]
+    assert report["grouped"]["rim_deviation"] == pytest.approx(max(d), abs=1e-3 * result.problem.h)
+
+
+def test_with_free_edges_measured_to_the_boundary_the_arches_stay_in_place():
+    # free_edges "boundary": the free arches' vertices are measured to the target's arches, and the
+    # grouped membrane's edge lies on them within the target ratio (by default it may slide along
+    # the surface: rim_deviation says how far)
+    result = run_pipeline(cross_vault_scene(n=8, free_edges="boundary"))
+    grouped = result.grouped.result
+    report = result.to_report()
+    assert report["materialise"]["converged"] and report["grouped"]["converged"]
+    assert report["grouped"]["rim_deviation_ratio"] <= 0.005 and report["grouped"]["met"]
+    assert grouped.max_deviation >= report["grouped"]["rim_deviation"] - 1e-12  # the reported deviation includes it
 
 
 def test_edge_cable_force_is_the_fitted_boundary_force():

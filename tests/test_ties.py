@@ -144,3 +144,25 @@ def test_a_parabolic_barrel_meets_its_target_with_ties(tmp_path):
     assert sreport["converged"] and sreport["cables"]["count"] == hybrid["count"]
     for k in inflated.vertices():
         assert np.allclose(sim.vertex_coordinates(k), inflated.vertex_coordinates(k), atol=1e-6), k
+
+
+def test_a_free_edge_is_measured_to_the_boundary_of_the_target():
+    """With ``free_edges="boundary"`` a vertex of a free edge that slides along the surface, away from the design's edge, deviates by
+    its distance to that edge (the surface distance would be 0); an interior vertex by its distance to
+    the surface."""
+    n = 4
+    V = np.array([[i / n, j / n, 0.0] for j in range(n + 1) for i in range(n + 1)])
+    F = [[j * (n + 1) + i, j * (n + 1) + i + 1, (j + 1) * (n + 1) + i + 1, (j + 1) * (n + 1) + i] for j in range(n) for i in range(n)]
+    fixed = [k for k, (x, y, _) in enumerate(V) if y == 0.0 or x in (0.0, 1.0)]  # the side y = 1 is free
+    assert not len(MaterialiseProblem(target_vertices=V, faces=F, fixed=fixed, E=5e7, nu=0.38, thickness=1e-3).rim_vertices)
+    pb = MaterialiseProblem(target_vertices=V, faces=F, fixed=fixed, E=5e7, nu=0.38, thickness=1e-3, free_edges="boundary")
+    assert sorted(pb.rim_vertices) == [21, 22, 23]  # the free edge's vertices (its ends are supports)
+    X = pb.target.copy()
+    X[22] += [0.03, -0.2, 0.0]  # slid inward in the plane of the target: on the surface
+    X[12] += [0.0, 0.0, 0.05]  # an interior vertex 5 cm off the surface
+    S, d = pb.deviation(X)
+    assert d[22] == pytest.approx(0.2, abs=1e-12) and np.allclose(S[22], [0.53, 1.0, 0.0], atol=1e-12)
+    assert d[12] == pytest.approx(0.05, abs=1e-12)
+    np.testing.assert_allclose(pb.surface_deviation(X), d, atol=1e-12)
+    assert pb.distance_all(X)[22] == pytest.approx(0.2, abs=1e-12)
+    assert pb.surface.distance(X[[22]])[0] == pytest.approx(0.0, abs=1e-12)  # what the surface alone says

@@ -5,8 +5,10 @@ weight) the objective is
 
     f = sum_i ||X_i - S_i||^2 / h^2  +  w ||L tau||^2
 
-with S_i the closest point of the target surface to X_i (``objective="surface"``) or the target
-vertex itself (``objective="vertex"``), h the mean edge length of the target (so that f is
+with S_i the closest point of the target surface to X_i (``objective="surface"``; with
+``free_edges="boundary"`` a vertex of a free edge of the target measured to the target's boundary,
+:meth:`MaterialiseProblem.deviation`)
+or the target vertex itself (``objective="vertex"``), h the mean edge length of the target (so that f is
 dimensionless), L the combinatorial face Laplacian (faces sharing an edge) and w the smoothing
 weight (scene setting ``"smoothing"``). The default optimiser is L-BFGS-B with exact **adjoint**
 gradients: per evaluation one Newton equilibrium (warm-started from the previous one) and one
@@ -69,6 +71,7 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
+from ..discrete.boundary import boundary, closest_on_segments
 from ..discrete.surface import TargetSurface
 from ..discrete.triangulation import face_areas, face_edges, face_laplacian, vertex_laplacian
 from ..errors import ConvergenceError, InputError, PneuformError
@@ -260,6 +263,10 @@ class MaterialiseProblem:
         cable-force term (see the module docstring). Cables with a target of 0 are not in it.
     cable_force_weight : float
         Weight w_c of the cable-force term (0: none; needs ``cable_forces``).
+    free_edges : {"surface", "boundary"}
+        How a vertex of a free edge of the target (on an edge of one face, not a support) is
+        measured: to the target surface like every other vertex, or to the target's boundary (see
+        :meth:`deviation`).
     anchors : array_like (k, 3), optional
         Ties: fixed points (m, e.g. on the ground under the membrane) appended to the FEM vertices
         after the triangulation's (:attr:`anchor_index`); a cable row ``(i, -1 - j)`` joins target
@@ -294,6 +301,7 @@ class MaterialiseProblem:
         cable_forces=None,
         cable_force_weight=0.0,
         anchors=None,
+        free_edges="surface",
     ):
         if objective not in ("surface", "vertex"):
             raise InputError(f"materialise: objective must be 'surface' or 'vertex', got {objective!r}")
@@ -347,6 +355,24 @@ class MaterialiseProblem:
         self.d_rest_dr = d_rest_dr.ravel()
         self.measured = np.ones(n, dtype=bool)
         self.measured[self.supports] = False
+        # the target's boundary and its free vertices, measured to it with free_edges "boundary"
+        if free_edges not in ("surface", "boundary"):
+            raise InputError(f"materialise: free_edges must be 'surface' or 'boundary', got {free_edges!r}")
+        self.free_edges = free_edges
+        rim, free_rim = boundary(self.faces, self.supports)
+        self.rim_vertices = free_rim if free_edges == "boundary" else np.zeros(0, dtype=int)
+        self._rim = (self.target[rim[:, 0]], self.target[rim[:, 1]])
+        # the rim's tangent at each of its free vertices (through its two boundary neighbours; zero
+        # where the boundary pinches, which is then measured to the boundary polylines)
+        nb = {}
+        for a, b in rim:
+            nb.setdefault(int(a), []).append(int(b))
+            nb.setdefault(int(b), []).append(int(a))
+        self._tangent = np.zeros((len(self.rim_vertices), 3))
+        for j, i in enumerate(self.rim_vertices):
+            if len(nb[i]) == 2:
+                t = self.target[nb[i][1]] - self.target[nb[i][0]]
+                self._tangent[j] = t / max(float(np.linalg.norm(t)), 1e-300)
         self.cables = np.zeros((0, 2), dtype=int) if cables is None else np.asarray(cables, dtype=int).reshape(-1, 2).copy()
         tie = self.cables < 0
         if tie.any():
@@ -506,26 +532,41 @@ class MaterialiseProblem:
         return res
 
     def deviation(self, X):
-        """Closest targets S (n, 3) and distances (n,) of the target vertices of state X (m)."""
+        """Closest targets S (n, 3) and distances (n,) of the target vertices of state X (m).
+
+        With the surface objective and ``free_edges="boundary"`` a vertex of a free edge of the target is measured to the
+        tangent of the target's boundary at its target vertex (a line: smooth, where the distance to
+        the boundary polylines has kinks at their corners; sliding along the edge costs nothing, a
+        retreat from it or a normal deviation does), every other one to the surface: a free edge can
+        slide along the surface, and the membrane's edge must lie on the design's edge. The reported
+        deviations (:meth:`surface_deviation`) measure such a vertex to the boundary polylines."""
         P = np.asarray(X, dtype=float)[: self.n]
         if self.objective_kind == "vertex":
             S = self.target[: self.n].copy()
         else:
             S = np.asarray(self.surface.closest(P)[0], dtype=float)
+            if len(self.rim_vertices):
+                V, T = self.target[self.rim_vertices], self._tangent
+                on = np.einsum("ij,ij->i", P[self.rim_vertices] - V, T)
+                S[self.rim_vertices] = np.where((T != 0).any(axis=1)[:, None], V + on[:, None] * T,
+                                                closest_on_segments(P[self.rim_vertices], *self._rim)[0])
         S[self.supports] = P[self.supports]
         return S, np.linalg.norm(P - S, axis=1)
 
     def surface_deviation(self, X):
-        """Distance of the target vertices of state X to the target surface (m)."""
+        """Deviation of the target vertices of state X (m): distance to the target surface (with
+        ``free_edges="boundary"`` a free edge's vertices to the target's boundary polylines)."""
         return self.distance_all(np.asarray(X)[: self.n])
 
     def distance_all(self, X):
-        """Distance of every given point (e.g. all FEM vertices) to the target surface (m); 0 at the
-        anchors when ``X`` holds every FEM vertex."""
+        """Distance to the target surface (m) of every FEM vertex of state ``X`` (its first rows
+        the target vertices, then centroids and anchors; or only the target vertices; with
+        ``free_edges="boundary"`` a free edge's vertices to the target's boundary), 0 at the anchors."""
         X = np.asarray(X, float)
-        if len(self.anchors) and len(X) == len(self.target):
-            return np.concatenate([self.surface.distance(X[: self.n_membrane]), np.zeros(len(self.anchors))])
-        return self.surface.distance(X)
+        d = self.surface.distance(X[: self.n_membrane])
+        if len(self.rim_vertices) and len(X) >= self.n:
+            d[self.rim_vertices] = closest_on_segments(X[self.rim_vertices], *self._rim)[1]
+        return np.concatenate([d, np.zeros(len(X) - len(d))])
 
     def anchor_index(self, j):
         """FEM vertex index of anchor ``j`` (int or array)."""

@@ -319,7 +319,7 @@ def materialise_stage(fit, settings, mat, say, coarse=None, cables=None, ties=No
                                       "cable_force_weight": settings.cable_force_weight,
                                       "anchors": cables.anchors}),
         wrinkling=bool(mat["wrinkling"]),
-        taut_weight=settings.taut_weight, taut_pretension=settings.taut_pretension,
+        taut_weight=settings.taut_weight, taut_pretension=settings.taut_pretension, free_edges=settings.free_edges,
     )
     ga = settings.method == "ga"
     free_rest = settings.rest == "free" and not ga

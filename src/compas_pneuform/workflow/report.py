@@ -14,6 +14,7 @@ import numpy as np
 
 from ..materialise.catalogue import CATALOGUE
 from ..discrete.arrays import SPAN_DEFINITION
+from ..discrete.boundary import boundary, closest_on_segments
 from ..discrete.triangulation import SCHEME
 from .settings import FitSettings
 from .settings import MaterialiseSettings
@@ -32,6 +33,18 @@ def ratio(value, span):
 def target_ratio(scene):
     """``settings.materialise.target_ratio`` of a scene (fraction of the span a result must meet)."""
     return float(scene.settings_for("materialise").get("target_ratio", MaterialiseSettings.target_ratio))
+
+
+def rim_deviation(vertices, faces, fixed, X):
+    """Largest distance (m) of the free boundary vertices at the positions ``X`` (rows as ``vertices``)
+    to the target's boundary (the polylines of its edges of one face), or None without a free
+    boundary. The deviations measure the distance to the target *surface*, along which a free edge
+    can slide; this measures how far the edge of the membrane lies from the edge of the design."""
+    rim, free = boundary(faces, fixed)
+    if not len(free):
+        return None
+    V = np.asarray(vertices, dtype=float)
+    return float(closest_on_segments(np.asarray(X, dtype=float)[free], V[rim[:, 0]], V[rim[:, 1]])[1].max())
 
 
 def met(value, span, target):
@@ -321,6 +334,10 @@ def pipeline_report(result, files=None):
         "norm_stages": g.norms,
     })
     materialise = fem_section(opt, span, target)
+    fit = result.fit
+    for section, res in ((materialise, opt), (grouped, grp)):
+        rim = rim_deviation(fit.vertices, fit.faces, fit.fixed, res.vertices)
+        section.update({"rim_deviation": rim, "rim_deviation_ratio": ratio(rim, span)})
     materialise.update({"time_s": m.time_s, "norm_stages": m.norms, "levels": list(m.levels or []),
                         "sum_of_squares": {"max_deviation": sq.max_deviation, "max_deviation_ratio": ratio(sq.max_deviation, span),
                                            "iterations": sq.iterations, "converged": bool(sq.converged),
@@ -357,7 +374,9 @@ def pipeline_report(result, files=None):
         "target_ratio": target,
         "warnings": list(result.fit.warnings) + ([] if grouped["met"] else [
             "the grouped membrane misses the target: max deviation {:.3%} of the span > target_ratio {:.3%}".format(
-                grouped["max_deviation_ratio"], target)]),
+                grouped["max_deviation_ratio"], target)]) + ([] if not (grouped["rim_deviation_ratio"] or 0) > target else [
+            "the grouped membrane's free edge lies up to {:.3%} of the span from the target's boundary (rim_deviation; "
+            "it slides along the surface, which max_deviation does not measure)".format(grouped["rim_deviation_ratio"])]),
     }
     if files is not None:
         report["files"] = dict(files)

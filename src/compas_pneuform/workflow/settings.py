@@ -152,6 +152,11 @@ class MaterialiseSettings(Settings):
     (tie every free vertex higher than a tenth of the rise above the lowest support, straight down
     to an anchor at that level), false, or a list of vertex keys to tie; ``tie_range`` the largest
     strain by which the optimiser may shorten a tie's rest length below its start.
+
+    ``free_edges``: how the vertices of a free edge of the target are measured, ``"surface"``
+    (default: to the target surface, along which a free edge can slide; the report's
+    ``rim_deviation`` says how far it did) or ``"boundary"`` (to the target's boundary:
+    :meth:`~compas_pneuform.materialise.MaterialiseProblem.deviation`).
     """
 
     section = "materialise"
@@ -190,6 +195,7 @@ class MaterialiseSettings(Settings):
     cable_force_weight: float = 0.0
     ties: object = "auto"
     tie_range: float = 0.02
+    free_edges: str = "surface"
     taut_weight: float = 1000.0
     taut_pretension: float = 1.0e4
     change_tol: float = 1e-3
@@ -216,6 +222,9 @@ class MaterialiseSettings(Settings):
         if not (isinstance(self.ties, (bool, list, tuple)) or self.ties == "auto"):
             raise SceneError("settings.materialise.ties: expected \"auto\", true, false or a list of vertex keys, got "
                              "{!r}".format(self.ties))
+        if self.free_edges not in ("surface", "boundary"):
+            raise SceneError("settings.materialise.free_edges: expected 'surface' or 'boundary', got {!r}".format(
+                self.free_edges))
         if not 0 < self.tie_range < 0.5:
             raise SceneError("settings.materialise.tie_range: expected a strain in (0, 0.5), got {!r}".format(self.tie_range))
         if self.cable_sizes < 1:

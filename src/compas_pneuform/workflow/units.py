@@ -28,6 +28,7 @@ __all__ = ["LENGTH_KEYS", "WIDEST", "NARROWEST", "units_warning", "report_in_uni
 LENGTH_KEYS = frozenset({
     "max_deviation", "mean_deviation", "span", "deviation_tol", "inflation_mismatch", "equilibrium_mismatch",
     "rest_offset_max", "max_deviation_before_reoptimisation", "total_rest_length", "max_displacement",
+    "rim_deviation",
 })
 
 #: A target wider than this (m) with no ``units`` key is most likely drawn in cm or mm.
