@@ -1,5 +1,5 @@
 """Discretisation: the Mesh <-> array bridge, the one triangulation, the target surface and its
-distance (the one deviation), the span, and mesh checks."""
+distance (the one deviation), the boundary, the span, and mesh checks."""
 
 from .arrays import SPAN_DEFINITION, mesh_arrays, span
 from .surface import TargetSurface, TriangleSurface, closest_points, deviation

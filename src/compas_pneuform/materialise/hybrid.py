@@ -44,6 +44,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..discrete.boundary import boundary
 from ..discrete.triangulation import face_areas, face_edges
 from ..errors import SceneError
 from .catalogue import CATALOGUE, required_cord, rest_length_for_force
@@ -113,9 +114,7 @@ def tributary_widths(vertices, faces, edges):
 
 def free_boundary_edges(faces, edges, fixed):
     """Mask of the edges on the rim of the loaded faces that do not join two supports."""
-    fe, eid, _ = face_edges([list(f) for f in faces])
-    count = np.bincount(eid, minlength=len(fe))
-    rim = {(int(a), int(b)) for (a, b), c in zip(fe, count) if c == 1}
+    rim = {(int(a), int(b)) for a, b in boundary(faces)[0]}
     fixed = set(int(i) for i in np.asarray(fixed).ravel())
     return np.array([(min(u, v), max(u, v)) in rim and not (u in fixed and v in fixed) for u, v in np.asarray(edges, int)],
                     dtype=bool)

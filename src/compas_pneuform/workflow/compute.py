@@ -15,6 +15,7 @@ from ..constants import GRAVITY
 from ..constants import STANDARD_MEMBRANE
 from ..discrete.arrays import mesh_arrays
 from ..discrete.arrays import span
+from ..discrete.boundary import boundary
 from ..discrete.checks import check_pressure_side
 from ..discrete.checks import face_quality
 from ..discrete.surface import TargetSurface
@@ -426,13 +427,7 @@ def slack_edge_cables(cables, result, ratio=0.5):
 
 def free_boundary(fit):
     """Indices of the free vertices of the fit on a free edge (an edge of one face only)."""
-    count = {}
-    for face in fit.faces:
-        for a, b in zip(face, list(face[1:]) + [face[0]]):
-            key = (min(a, b), max(a, b))
-            count[key] = count.get(key, 0) + 1
-    fixed = set(np.asarray(fit.fixed).tolist())
-    return {int(i) for edge, c in count.items() if c == 1 for i in edge if i not in fixed}
+    return set(boundary(fit.faces, fit.fixed)[1].tolist())
 
 
 class CoarsePlan:
