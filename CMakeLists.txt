@@ -34,13 +34,18 @@ endif()
 
 add_library(pneuform_core STATIC cpp/core/membrane.cpp cpp/core/tension_field.cpp cpp/core/loads.cpp cpp/core/cable.cpp
   cpp/core/model.cpp cpp/core/solver.cpp cpp/core/patch.cpp cpp/core/pullback.cpp
-  cpp/linalg/cholesky.cpp)
+  cpp/linalg/cholesky.cpp cpp/geometry/closest.cpp)
 target_include_directories(pneuform_core PUBLIC cpp)
 target_link_libraries(pneuform_core PUBLIC Eigen3::Eigen)
 set_target_properties(pneuform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_compile_options(pneuform_core PUBLIC $<IF:$<CXX_COMPILER_ID:MSVC>,/O2,-O3> ${PNEUFORM_ARCH_FLAGS})
+# The closest-point kernels keep the roundings of the numpy code they replaced (no fused
+# multiply-adds, numpy's summation orders): the same distances on every path and instruction set.
+set_source_files_properties(cpp/geometry/closest.cpp PROPERTIES COMPILE_OPTIONS
+  $<IF:$<CXX_COMPILER_ID:MSVC>,/fp:precise,-ffp-contract=off>)
 
 # One compiled module, compas_pneuform._core; each topic is bound by its own file.
-pybind11_add_module(_core cpp/bindings/module.cpp cpp/bindings/linalg.cpp cpp/bindings/model.cpp)
+pybind11_add_module(_core cpp/bindings/module.cpp cpp/bindings/geometry.cpp cpp/bindings/linalg.cpp
+  cpp/bindings/model.cpp)
 target_link_libraries(_core PRIVATE pneuform_core)
 install(TARGETS _core LIBRARY DESTINATION compas_pneuform)

@@ -165,7 +165,11 @@ def test_pipeline_solves_a_subdivided_target_from_its_coarser_mesh(both):
     assert report["grouped"]["max_deviation"] <= single.to_report()["grouped"]["max_deviation"]
 
 
-def test_a_carried_start_without_equilibrium_falls_back_to_the_fits_own():
+def test_a_carried_start_without_equilibrium_is_scaled_above_the_load():
+    """Force densities 1000 times too weak for the pressure have no FDM equilibrium; scaled by the
+    ratio of the load to their ceiling (times 1.1) they are the fit's own, up to a factor of about
+    1.1 x 1000: the fit starts from them and converges."""
+    from compas_pneuform.workflow.compute import CEILING_MARGIN
     from compas_pneuform.workflow.compute import fit_from
     from compas_pneuform.workflow.compute import fit_stage
 
@@ -175,5 +179,56 @@ def test_a_carried_start_without_equilibrium_falls_back_to_the_fits_own():
     weak = own.forcedensities * 1e-3  # far below the pressure's ceiling: no FDM equilibrium
     fit = fit_from(fine, weak, say=lambda stage, message: lines.append(message))
     assert fit.result.converged
-    assert len(lines) == 1 and "no equilibrium" in lines[0] and "starts on its own" in lines[0]
-    assert np.allclose(fit.forcedensities, own.forcedensities)
+    assert len(lines) == 1 and "no equilibrium" in lines[0] and "scaled by" in lines[0]
+    s = float(lines[0].rsplit("scaled by", 1)[1])
+    # the ceiling of own q lies above the load (it has an equilibrium), that of q / 1000 1000 times lower
+    assert 1e3 * CEILING_MARGIN * 0.5 < s < 1e3 * CEILING_MARGIN
+
+
+# -- where the fine stages stop (settings.materialise.coarse_finish) ----------------------------
+
+
+def test_the_grouped_stage_stops_once_it_carries_the_per_face_quality_over(both):
+    """On the pillow the coarse level fits its own vertices far closer than the fine mesh can (the
+    fine per-face stage runs on to the objective-change test); the grouped stage stops as soon as it
+    is no worse than that converged per-face result, and without ``coarse_finish`` it runs on."""
+    report = both[0].to_report()
+    m, g = report["materialise"], report["grouped"]
+    assert m["converged"] and m["criterion"] == "objective_change"
+    assert g["converged"] and g["criterion"] == "per_face_deviation"
+    assert g["max_deviation"] <= m["max_deviation"]
+    assert "the per-face stage's" in g["optimiser_message"]
+    on = run_pipeline(scene(coarse_finish=False)).to_report()["grouped"]
+    assert on["criterion"] == "objective_change" and on["iterations"] > g["iterations"]
+
+
+def test_a_stage_that_did_not_converge_sets_no_bar():
+    """With 10 iterations per stage the fine per-face stage stops at its limit (not converged): the
+    grouped stage after it is not held to its deviation and runs on to the objective-change test."""
+    report = run_pipeline(scene(maxiter=10, norm_maxiter=10)).to_report()
+    assert not report["materialise"]["converged"]
+    assert report["grouped"]["criterion"] == "objective_change"
+
+
+def test_the_creased_vault_refined_once_carries_the_coarse_quality_over():
+    """The bundled creased vault subdivided once (6,144 FEM triangles; issue 12): the fine per-face
+    stage stops once it is no worse than the coarse level's converged per-face result, the grouped
+    stage once it is no worse than that; every stage converged."""
+    import os
+
+    from compas_pneuform.study import subdivide
+
+    data = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
+    coarse = FormworkScene.from_json(os.path.join(data, "creased_vault.scene.json"))
+    mesh, supports = subdivide(coarse.target, coarse.supports, 1)
+    fine = FormworkScene(target=mesh, supports=supports, effects=coarse.effects, material=coarse.material,
+                         materials=coarse.materials, settings=coarse.settings, units=coarse.units)
+    report = run_pipeline(fine).to_report()
+    level = report["materialise"]["levels"][0]
+    assert level["faces"] == 384 and level["materialise"]["converged"]
+    m, g = report["materialise"], report["grouped"]
+    assert report["fit"]["converged"] and m["converged"] and g["converged"]
+    assert m["criterion"] == "coarse_deviation"
+    assert m["max_deviation_ratio"] <= level["materialise"]["max_deviation_ratio"]
+    assert g["criterion"] in ("per_face_deviation", "objective_change")
+    assert g["max_deviation"] <= m["max_deviation"] or g["criterion"] == "objective_change"

@@ -30,6 +30,7 @@ inline Eigen::VectorXd flat(const RowMatX3d& a) { return Eigen::Map<const Eigen:
 
 inline RowMatX3d unflat(const Eigen::VectorXd& v) { return Eigen::Map<const RowMatX3d>(v.data(), v.size() / 3, 3); }
 
+void bind_geometry(py::module_& m);
 void bind_linalg(py::module_& m);
 void bind_model(py::module_& m);
 

@@ -1,8 +1,9 @@
-"""Closest points on a triangulated surface (vectorised, exact at faces, edges and vertices).
+"""Closest points on a triangulated surface (exact at faces, edges and vertices).
 
 A KD-tree over sample points of the triangles (centroids of a k x k split of the larger ones, so
 each sample covers at most twice the median triangle radius) gives candidate triangles; every
-candidate is projected exactly (Ericson's region test, *Real-Time Collision Detection*, 5.1.5).
+candidate is projected exactly (Ericson's region test, *Real-Time Collision Detection*, 5.1.5; the
+kernels, per point and triangle, are C++: cpp/geometry/closest.cpp).
 The search is exact: a point keeps asking for more candidates until the k-th nearest sample is
 farther than the best distance found plus the largest sample radius, so no closer triangle can
 be missed. Of several triangles at the same (computed) distance the one of lowest index is taken.
@@ -19,6 +20,7 @@ out take the full query.
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .. import _core
 from ..errors import InputError
 from .triangulation import SCHEME, triangulate
 
@@ -40,44 +42,8 @@ def closest_point_triangles(p, a, b, c, return_region=False):
     >>> closest_point_triangles(np.array([[2.0, 2.0, 0.0]]), a, b, c, return_region=True)
     (array([[0.5, 0.5, 0. ]]), array([6]))
     """
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    # interior (default): barycentric (1 - v - w, v, w)
-    denom = va + vb + vc
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = vb / denom
-        w = vc / denom
-    out = a + v[:, None] * ab + w[:, None] * ac
-    done = np.zeros(len(p), bool)
-    region = np.zeros(len(p), dtype=np.int64)
-
-    def put(mask, val, code):
-        m = mask & ~done
-        out[m] = val[m] if val.ndim == 2 else val
-        region[m] = code
-        done[m] = True
-
-    def safe_div(x, y):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(y != 0, x / np.where(y != 0, y, 1), 0.0)
-        return np.clip(r, 0.0, 1.0)[:, None]
-
-    put((d1 <= 0) & (d2 <= 0), a, 1)  # vertex a
-    put((d3 >= 0) & (d4 <= d3), b, 2)  # vertex b
-    put((d6 >= 0) & (d5 <= d6), c, 3)  # vertex c
-    put((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + safe_div(d1, d1 - d3) * ab, 4)  # edge ab
-    put((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + safe_div(d2, d2 - d6) * ac, 5)  # edge ac
-    put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + safe_div(d4 - d3, (d4 - d3) + (d5 - d6)) * (c - b), 6)
-    bad = ~done & ~np.isfinite(out).all(axis=1)  # degenerate triangle: fall back to vertex a
-    out[bad] = a[bad]
-    region[bad] = 1
+    p, a, b, c = (np.asarray(v, dtype=float).reshape(-1, 3) for v in (p, a, b, c))
+    out, region = _core.closest_point_triangles(p, a, b, c)  # cpp/geometry/closest.cpp
     return (out, region) if return_region else out
 
 
@@ -161,28 +127,11 @@ class TriangleSurface:
     def _closest_near(self, p, hint):
         """The fast path: for points ``p`` (m, 3) within ``reach / 2`` of their triangles ``hint`` (m,),
         the exact closest features; returns (served (m,) bool, best, dist, face, region) of the served."""
-        d_h = np.linalg.norm(closest_point_triangles(p, self.a[hint], self.b[hint], self.c[hint]) - p, axis=1)
-        served = 2.0 * d_h <= self.reach * (1 - 1e-9)
-        idx = np.flatnonzero(served)
-        if len(idx) == 0:
-            return served, np.empty((0, 3)), np.empty(0), np.empty(0, np.int64), np.empty(0, np.int64)
         indptr, indices = self._neighbours()
-        h = hint[idx]
-        counts = indptr[h + 1] - indptr[h]
-        rows = np.repeat(np.arange(len(idx)), counts)
-        starts = np.repeat(indptr[h] - np.cumsum(counts) + counts, counts)
-        cand = indices[starts + np.arange(len(rows))]
-        pp = p[idx][rows]
-        # a triangle whose bounding sphere is farther than d_h cannot be (as) close
-        reach = d_h[idx][rows] * (1 + 1e-9) + self.bounds[cand]
-        gap = pp - self.centroids[cand]
-        keep = np.einsum("ij,ij->i", gap, gap) <= reach * reach
-        rows, cand, pp = rows[keep], cand[keep], pp[keep]
-        cp, reg = closest_point_triangles(pp, self.a[cand], self.b[cand], self.c[cand], return_region=True)
-        d = np.linalg.norm(cp - pp, axis=1)
-        order = np.lexsort((cand, d, rows))  # per point: smallest distance, then lowest triangle index
-        first = order[np.r_[True, rows[order][1:] != rows[order][:-1]]]
-        return served, cp[first], d[first], cand[first], reg[first]
+        served, cp, d, f, reg = _core.closest_near(p, hint, indptr, indices, self.a, self.b, self.c, self.centroids,
+                                                    self.bounds, self.reach)  # cpp/geometry/closest.cpp
+        served = served.astype(bool)
+        return served, cp[served], d[served], f[served], reg[served]
 
     def closest(self, points, k=8, return_region=False):
         """Closest points (m, 3), distances (m,) and triangle indices (m,) for points (m, 3).

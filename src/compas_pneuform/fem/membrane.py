@@ -329,6 +329,7 @@ class MembraneModel:
         raise_on_failure=True,
         chord=True,
         local=True,
+        details=True,
     ):
         """Find the equilibrium of the membrane under the given loads.
 
@@ -369,6 +370,11 @@ class MembraneModel:
             With wrinkling, after a full Newton step that changed the tension-field state of some
             faces, one Newton step on a small patch around them (the other vertices held; kept if
             it decreases the potential; ``info["local_steps"]`` counts them). False: none.
+        details : bool
+            Also evaluate the stresses, membrane forces, reactions and (with wrinkling) the tension
+            field of the result. False leaves ``stress``, ``membrane_forces`` and ``reactions`` None
+            and ``info`` without the tension field: an optimiser that only needs the positions (and
+            the cable forces) saves their evaluation in every solve.
 
         Returns
         -------
@@ -387,23 +393,28 @@ class MembraneModel:
             start[self.fixed] = target[self.fixed]
         x, info = self._core.solve(start, target, loads, tol=float(tol), maxiter=int(maxiter), load_stepping=bool(load_stepping),
                                    chord=bool(chord), local=bool(local))
-        # reactions from the physical (per-face follower) pressure load: at fixed rim vertices the
-        # gradient of -p V is not the pressure load, though it is at every free vertex
-        true_loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads, follower=True, **cable_kw)
-        r = self._core.residual(x, true_loads).reshape(-1, 3)
-        reactions = np.where(self.fixed_mask, r, 0.0)
-        stress = self._core.principal_stress(x)
-        if self.wrinkling:
-            info.update(self.tension_state(x))
+        reactions = stress = forces = None
+        if details:
+            # reactions from the physical (per-face follower) pressure load: at fixed rim vertices the
+            # gradient of -p V is not the pressure load, though it is at every free vertex
+            true_loads = self._loads(thickness, pressure, area_load, membrane_density, point_loads, follower=True,
+                                     **cable_kw)
+            r = self._core.residual(x, true_loads).reshape(-1, 3)
+            reactions = np.where(self.fixed_mask, r, 0.0)
+            stress = self._core.principal_stress(x)
+            forces = stress * np.broadcast_to(np.asarray(0.0 if thickness is None else thickness, float),
+                                              (len(self.triangles),))[:, None]
+            if self.wrinkling:
+                info.update(self.tension_state(x))
         self._last = (x, loads) if info["converged"] else None
-        cable_forces = np.asarray(self._core.cable_forces(x, loads), dtype=float)
-        cable_slack = np.asarray(self._core.cable_state(x, loads)) == 2
         if self.num_cables:
+            cable_forces = np.asarray(self._core.cable_forces(x, loads), dtype=float)
+            cable_slack = np.asarray(self._core.cable_state(x, loads)) == 2
             lengths = np.linalg.norm(x[self.cables[:, 1]] - x[self.cables[:, 0]], axis=1)
             l0 = self._cable_values(cable_rest_length, "cable_rest_length", "m", default=self.cable_rest_shape_lengths())
             cable_strain = lengths / l0 - 1.0
         else:
-            cable_strain = np.zeros(0)
+            cable_forces, cable_slack, cable_strain = np.zeros(0), np.zeros(0, dtype=bool), np.zeros(0)
         res = MembraneResult(
             vertices=x,
             converged=bool(info["converged"]),
@@ -412,8 +423,7 @@ class MembraneModel:
             residual_history=list(info["residual_history"]),
             load_steps=int(info["load_steps"]),
             stress=stress,
-            membrane_forces=stress * np.broadcast_to(np.asarray(0.0 if thickness is None else thickness, float),
-                                                     (len(self.triangles),))[:, None],
+            membrane_forces=forces,
             reactions=reactions,
             load_factor=float(info["load_factor"]),
             time_s=time.perf_counter() - t0,

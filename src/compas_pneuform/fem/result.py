@@ -32,7 +32,9 @@ class MembraneResult(NamedTuple):
     membrane_forces : (f, 2) ndarray
         Principal membrane forces per face (N/m), ``stress * thickness``.
     reactions : (n, 3) ndarray
-        Support forces at fixed dofs (N), zero at free dofs.
+        Support forces at fixed dofs (N), zero at free dofs. ``stress``, ``membrane_forces`` and
+        ``reactions`` are None for a solve with ``details=False``
+        (:meth:`~compas_pneuform.fem.membrane.MembraneModel.solve`).
     load_factor : float
         Fraction of the load reached (1.0 when converged).
     time_s : float

@@ -65,8 +65,10 @@ class MaterialiseResult(NamedTuple):
         Engineering strain (l - l0) / l0 of each cable at the equilibrium.
     criterion : str or None
         The stopping criterion that was met (see :func:`optimise`): ``"deviation"``,
-        ``"objective_change"``, ``"lbfgsb"`` or ``"population"`` (GA); None when not converged
-        (e.g. stopped at the iteration limit).
+        ``"objective_change"``, ``"rung"``, ``"lbfgsb"`` or ``"population"`` (GA); None when not
+        converged (e.g. stopped at the iteration limit). The pipeline's coarse to fine renames a
+        ``"deviation"`` stop at the coarser level's quality ``"coarse_deviation"`` (per-face stage)
+        or ``"per_face_deviation"`` (grouped stage; :mod:`compas_pneuform.workflow`).
     """
 
     r: float

@@ -474,14 +474,15 @@ class MaterialiseProblem:
         rest[self.n_membrane:] = self.anchors  # anchors are held where they are
         return rest
 
-    def equilibrium(self, tau, strain, pressure, *, offset=None, x0=None, cable_rest_length=None):
+    def equilibrium(self, tau, strain, pressure, *, offset=None, x0=None, cable_rest_length=None, details=True):
         """FEM equilibrium for (tau, c, p[, offset]), warm-started from the previous one.
 
         Newton starts from the previous equilibrium (or ``x0``). If it fails, the parameters are
         moved from those of the previous equilibrium to the new ones in adaptive steps (parameter
         continuation, each step warm-started), and as a last resort the FEM starts from the target
         with its own load stepping. Raises a :class:`~compas_pneuform.errors.PneuformError` when
-        all of that fails.
+        all of that fails. ``details=False`` skips the stresses, reactions and tension field of the
+        result (:meth:`~compas_pneuform.fem.membrane.MembraneModel.solve`; :meth:`evaluate` needs none).
         """
         tau = np.asarray(tau, dtype=float)
         l0 = None if not len(self.cables) else (
@@ -493,7 +494,7 @@ class MaterialiseProblem:
             t, c, p, o, lc = params
             self.model.set_rest_vertices(self.rest_vertices(c, o))
             return self.model.solve(x0=start, fixed_positions=fixed_positions, tol=self.tol, maxiter=50 if stepping else 20,
-                                    load_stepping=stepping, raise_on_failure=True, **self.loads(t, p, lc))
+                                    load_stepping=stepping, raise_on_failure=True, details=details, **self.loads(t, p, lc))
 
         res = None
         try:
@@ -696,7 +697,8 @@ class MaterialiseProblem:
             ``grad_cable_rest_length`` (m,) = df / d l0 (1/m).
         """
         tau = np.asarray(tau, dtype=float)
-        res = self.equilibrium(tau, strain, pressure, offset=offset, x0=x0, cable_rest_length=cable_rest_length)
+        res = self.equilibrium(tau, strain, pressure, offset=offset, x0=x0, cable_rest_length=cable_rest_length,
+                               details=False)
         l0 = self._params[4]
         X = self._x
         S, d = self.deviation(X)

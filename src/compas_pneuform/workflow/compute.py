@@ -354,7 +354,7 @@ def materialise_stage(fit, settings, mat, say, coarse=None, cables=None, ties=No
                                     sum_of_squares=coarse[0].sum_of_squares, result=finished[0],
                                     norms=[norm if laddered else 2.0], bounds=finished[1],
                                     time_s=time.perf_counter() - t0, repair=repair, cables=cables,
-                                    initial_field=initial_field)
+                                    initial_field=initial_field, from_coarse=True)
     # the eq 18 stage and the rungs below the last exponent only start the next rung: rung_tol
     rung_tol = float(settings.rung_tol) if laddered else 0.0
     opt = optimise(problem, thickness0=tau0, strain0=strain0, pressure0=pressure0,
@@ -377,6 +377,10 @@ def materialise_stage(fit, settings, mat, say, coarse=None, cables=None, ties=No
                             cables=cables, initial_field=initial_field)
 
 
+#: Message of a fine per-face stage stopped by ``settings.materialise.coarse_finish``.
+COARSE_MESSAGE = "max deviation {:.4g} m <= the coarser level's {:.4g} m"
+
+
 def finish_from_coarse(problem, coarse, settings, bkw, free_rest, laddered, say):
     """The per-face stage from the coarser level's result carried over; None (and a line) when that
     start has no FEM equilibrium or the stage cannot move from it; otherwise (result, the stage's
@@ -396,12 +400,17 @@ def finish_from_coarse(problem, coarse, settings, bkw, free_rest, laddered, say)
     # the iterations the whole ladder would have had (eq 18 stage and every rung), in one stage
     budget = int(settings.maxiter) + (int(settings.norm_maxiter) * len([P for P in exponents(settings) if P > 2.0])
                                       if laddered else 0)
+    # the optimisation happened on the coarse mesh: the fine stage ends once it carries the converged
+    # coarse level's quality over (max deviation no worse), unless told to run on to the objective-change test
+    bar = float(stage.result.max_deviation) if settings.coarse_finish and stage.result.converged else 0.0
     opt = optimise(problem, thickness0=start.relative_thickness, strain0=start.strain, pressure0=start.pressure,
                    maxiter=budget, free_rest=free_rest,
                    offset0=start.rest_offset, norm=float(settings.norm) if laddered else 2.0,
-                   cable_rest0=start.cable_rest_length, **kw)
+                   cable_rest0=start.cable_rest_length, **dict(kw, deviation_tol=max(kw["deviation_tol"], bar)))
+    if opt.criterion == "deviation" and bar > kw["deviation_tol"]:
+        opt = opt._replace(criterion="coarse_deviation", message=COARSE_MESSAGE.format(opt.max_deviation, bar))
     h = opt.history
-    if not (len(h) and h[-1] < (1.0 - float(settings.change_tol)) * h[0]):
+    if opt.criterion != "coarse_deviation" and not (len(h) and h[-1] < (1.0 - float(settings.change_tol)) * h[0]):
         # ended without lowering its objective by change_tol: a start L-BFGS-B cannot move from
         # (every line search failed, or it stalled) is no optimum, and the stage starts afresh
         say("materialise", "the per-face stage did not move from the coarse level's result ({}, {} iterations): it "
@@ -508,19 +517,37 @@ def coarse_materialise(plan, fit, ms, mat, say):
     return below, plan.levels[0].coarsening
 
 
+#: Carried force densities without an equilibrium are scaled to put the load at 1 / this of their ceiling.
+CEILING_MARGIN = 1.1
+
+
 def fit_from(scene, q0, progress=False, say=None):
     """:func:`fit_stage` from the force densities ``q0`` carried over from a coarser level (None: the
     fit's own start). Where the carried values leave the finer network without an FDM equilibrium
-    (short of the pressure somewhere: the fitted coarse network can sit near its load ceiling), the
-    fit starts on its own (with a line to ``say``)."""
+    (short of the pressure somewhere: the fitted coarse network can sit near its load ceiling), they
+    are scaled so that the load lies at 1 / :data:`CEILING_MARGIN` of their ceiling (the FDM
+    equilibrium of s q under the loads is that of q under the loads / s, so the ceiling scales with
+    s) and the fit starts from those; if that fails too, the fit starts on its own. Each says so in a
+    line to ``say``."""
+    tell = say if say is not None else (lambda stage, message: None)
     if q0 is not None:
+        q0 = np.asarray(q0, dtype=float)
         try:
             return fit_stage(scene, progress=progress, q0=q0)
         except NoEquilibriumError as e:
-            if say is not None:
-                say("fit", "the force densities of the coarser level have no equilibrium on this mesh ({}): the fit "
-                    "starts on its own".format(one_line(e)))
+            load = scene.pressure or area_load(scene)
+            if e.limit and e.limit > 0 and load:
+                s = CEILING_MARGIN * abs(load) / e.limit
+                tell("fit", "the force densities of the coarser level have no equilibrium on this mesh ({}): the fit "
+                     "starts from them scaled by {:.4g}".format(one_line(e), s))
+                try:
+                    return fit_stage(scene, progress=progress, q0=s * q0)
+                except NoEquilibriumError as e2:
+                    e = e2
+            tell("fit", "the force densities of the coarser level have no equilibrium on this mesh ({}): the fit "
+                 "starts on its own".format(one_line(e)))
     return fit_stage(scene, progress=progress)
+
 
 
 def carried_forcedensities(coarse_fit, c, scene):

@@ -20,6 +20,10 @@ from .stages import GroupStage
 __all__ = ["choose_cords", "group_cables", "group_stage", "needs_ladder", "recut_cables"]
 
 
+#: Message of a grouped stage stopped by ``settings.materialise.coarse_finish``.
+PER_FACE_MESSAGE = "max deviation {:.4g} m <= the per-face stage's {:.4g} m"
+
+
 def choose_cords(res, settings):
     """Cords for the cable forces of the materialisation result ``res``.
 
@@ -100,7 +104,8 @@ def grouped_optimisation(problem, labels, g0, strain0, pressure0, offset0, *, fr
             start = problem.evaluate(np.asarray(g0, float)[labels], strain0, pressure0, offset=offset0, gradient=False)
             free = optimise_grouped(problem, labels, group_thickness0=g0, strain0=strain0, pressure0=pressure0,
                                     free_rest=True, offset0=offset0, **gkw)
-            if free.max_deviation < 0.99 * float(problem.surface_deviation(start.vertices).max()):
+            moved = free.max_deviation < 0.99 * float(problem.surface_deviation(start.vertices).max())
+            if moved or free.criterion == "deviation":  # or it met its deviation bar right at its start
                 return free
             say("grouped", "grouped stage with the free rest shape stalled at its start; trying from the scaled rest shape")
         except PneuformError:
@@ -174,6 +179,10 @@ def group_stage(mstage, k, settings, say, target=None):
     # the preconditioner serves the per-face stages only: on two real designs (compas_tna cross vault
     # on 4 corners, RhinoVAULT lips) the preconditioned grouped stage ended above the unscaled one
     gkw = dict(maxiter=settings.grouped_maxiter, norm=norm, **dict(bkw, precondition=False))
+    # coarse to fine: the optimisation happened on the coarse mesh, and the grouped stage ends once
+    # it carries the converged per-face stage's quality over (max deviation no worse)
+    bar = float(opt.max_deviation) if mstage.from_coarse and settings.coarse_finish and opt.converged else 0.0
+    gkw["deviation_tol"] = max(float(gkw["deviation_tol"]), bar)
 
     def grouped(res, P):
         if res is None:
@@ -221,6 +230,8 @@ def group_stage(mstage, k, settings, say, target=None):
             "kept" if split["accepted"] else "rejected"))
         if split["accepted"]:
             grp = cand
+    if grp.criterion == "deviation" and bar > float(bkw["deviation_tol"]):
+        grp = grp._replace(criterion="per_face_deviation", message=PER_FACE_MESSAGE.format(grp.max_deviation, bar))
     grp, cords = recut_cables(problem, grp, cords, settings, say)
     return GroupStage(result=grp, deviation_before=d_before, split=split, norms=norms, time_s=time.perf_counter() - t0,
                       cords=cords)

@@ -133,6 +133,11 @@ class MaterialiseSettings(Settings):
     ``coarse_faces`` faces, is first fitted and materialised on that coarser mesh (itself
     recursively); the fine fit starts from its force densities and the fine per-face stage from
     its thicknesses, r, p, rest shape and cables, with the last exponent of the ladder only.
+    With ``coarse_finish`` (default true) that fine stage also stops, converged (criterion
+    ``"coarse_deviation"``), as soon as its max deviation is no worse than the coarser level's
+    converged per-face result, and the grouped stage (``"per_face_deviation"``) as soon as its max
+    deviation is no worse than the converged fine per-face stage's: the optimisation happened on
+    the coarse mesh, the fine mesh carries it over (false: both run on to the objective-change test).
 
     Hybrid materialisation (membrane + cables, :mod:`compas_pneuform.materialise.hybrid`):
     ``edge_cables`` (true: every free boundary edge is a cable) and ``crease_cables`` (true: every
@@ -204,6 +209,7 @@ class MaterialiseSettings(Settings):
     precondition: bool = True
     coarse_to_fine: bool = True
     coarse_faces: int = 300
+    coarse_finish: bool = True
 
     def validate(self):
         if not self.target_ratio > 0:

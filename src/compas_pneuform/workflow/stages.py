@@ -144,6 +144,7 @@ class MaterialiseStage:
     cables: Any = None
     initial_field: Any = None  # tension field of the initial design (MaterialiseProblem.tension_field)
     levels: Any = None  # coarse to fine: the coarser levels solved first (compute.coarse_levels), or None
+    from_coarse: bool = False  # the per-face stage started from the coarser level's result
 
 
 @dataclass
