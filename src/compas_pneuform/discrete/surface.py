@@ -20,7 +20,6 @@ out take the full query.
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .. import _core
 from ..errors import InputError
 from .triangulation import SCHEME, triangulate
 
@@ -42,6 +41,8 @@ def closest_point_triangles(p, a, b, c, return_region=False):
     >>> closest_point_triangles(np.array([[2.0, 2.0, 0.0]]), a, b, c, return_region=True)
     (array([[0.5, 0.5, 0. ]]), array([6]))
     """
+    from .. import _core  # here, not at the top: a Rhino-side client imports this module without the core
+
     p, a, b, c = (np.asarray(v, dtype=float).reshape(-1, 3) for v in (p, a, b, c))
     out, region = _core.closest_point_triangles(p, a, b, c)  # cpp/geometry/closest.cpp
     return (out, region) if return_region else out
@@ -127,6 +128,8 @@ class TriangleSurface:
     def _closest_near(self, p, hint):
         """The fast path: for points ``p`` (m, 3) within ``reach / 2`` of their triangles ``hint`` (m,),
         the exact closest features; returns (served (m,) bool, best, dist, face, region) of the served."""
+        from .. import _core
+
         indptr, indices = self._neighbours()
         served, cp, d, f, reg = _core.closest_near(p, hint, indptr, indices, self.a, self.b, self.c, self.centroids,
                                                     self.bounds, self.reach)  # cpp/geometry/closest.cpp
