@@ -34,7 +34,7 @@ endif()
 
 add_library(pneuform_core STATIC cpp/core/membrane.cpp cpp/core/tension_field.cpp cpp/core/loads.cpp cpp/core/cable.cpp
   cpp/core/model.cpp cpp/core/solver.cpp cpp/core/patch.cpp cpp/core/pullback.cpp
-  cpp/linalg/cholesky.cpp cpp/geometry/closest.cpp)
+  cpp/linalg/cholesky.cpp cpp/linalg/ldlt.cpp cpp/geometry/closest.cpp)
 target_include_directories(pneuform_core PUBLIC cpp)
 target_link_libraries(pneuform_core PUBLIC Eigen3::Eigen)
 set_target_properties(pneuform_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -30,6 +30,7 @@ from compas_pneuform import _core
 from compas_pneuform.fdm import equilibrium as fdm_equilibrium
 from compas_pneuform.fit import methods as fit_methods
 from compas_pneuform.fdm.equilibrium import FDMData
+from compas_pneuform.fit.kkt import StepSystem
 from compas_pneuform.materialise.problem import MaterialiseProblem
 from compas_pneuform.scene import FormworkScene
 from compas_pneuform.study import subdivide
@@ -67,16 +68,20 @@ class Profile:
 def instrumented(profile):
     """Count (without changing) the FDM and FEM solves while the block runs."""
     saved = (_core.Model.solve, _core.Model.adjoint, FDMData.solve, FDMData.adjoint, MaterialiseProblem.evaluate,
-             MaterialiseProblem._continuation, fdm_equilibrium.splu, fit_methods.splu)
-    core_solve, core_adjoint, fdm_solve, fdm_adjoint, evaluate, continuation, fdm_splu, kkt_splu = saved
+             MaterialiseProblem._continuation, fdm_equilibrium.splu, fit_methods.splu, StepSystem.solve)
+    core_solve, core_adjoint, fdm_solve, fdm_adjoint, evaluate, continuation, fdm_splu, kkt_splu, step_solve = saved
 
     def fdm_factor(*args, **kwargs):
         profile.add("fdm_factorisations")
         return fdm_splu(*args, **kwargs)
 
-    def kkt_factor(*args, **kwargs):
+    def kkt_factor(*args, **kwargs):  # the step system's fallback
         profile.add("kkt_factorisations")
         return kkt_splu(*args, **kwargs)
+
+    def step_factor(self, *args, **kwargs):
+        profile.add("kkt_factorisations")
+        return step_solve(self, *args, **kwargs)
 
     def c_solve(self, *args, **kwargs):
         t = time.perf_counter()
@@ -131,12 +136,12 @@ def instrumented(profile):
     _core.Model.solve, _core.Model.adjoint = c_solve, c_adjoint
     FDMData.solve, FDMData.adjoint = f_solve, f_adjoint
     MaterialiseProblem.evaluate, MaterialiseProblem._continuation = m_evaluate, m_continuation
-    fdm_equilibrium.splu, fit_methods.splu = fdm_factor, kkt_factor
+    fdm_equilibrium.splu, fit_methods.splu, StepSystem.solve = fdm_factor, kkt_factor, step_factor
     try:
         yield profile
     finally:
         (_core.Model.solve, _core.Model.adjoint, FDMData.solve, FDMData.adjoint, MaterialiseProblem.evaluate,
-         MaterialiseProblem._continuation, fdm_equilibrium.splu, fit_methods.splu) = saved
+         MaterialiseProblem._continuation, fdm_equilibrium.splu, fit_methods.splu, StepSystem.solve) = saved
 
 
 def level_scene(scene0, level):
@@ -179,7 +184,7 @@ def profile_fit(scene0, level):
 
 
 def table(profile, level, faces, ntri):
-    head = ("| level | stage | time s | FEM s | FDM s | evals | FDM solves | FDM Newton | FDM LU | FDM failed (LU) | fit KKT LU "
+    head = ("| level | stage | time s | FEM s | FDM s | evals | FDM solves | FDM Newton | FDM LU | FDM failed (LU) | fit KKT factors "
             "| FEM solves | FEM Newton "
             "| factorisations | FEM failed | continuations (solves) | cold starts | adjoints | max dev m |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]

@@ -49,7 +49,10 @@ def test_symmetric_cross_vault_fit_converges(tmp_path):
     """The compas_tna cross vault on its 4 corners is symmetric: vertices on its planes of symmetry
     are equidistant to mirror faces. With the features of ties re-picked by the tie-break the fit's
     outer loop kept seeing feature changes and stopped at its iteration limit (200, max deviation
-    3.8 mm); with ties kept it reaches deviation_tol (1e-4 of the 14.1 m span)."""
+    3.8 mm); with ties kept it reaches deviation_tol (1e-4 of the 14.1 m span). Its outer loop
+    crosses the planes' kinks by halving first steps that raise the true distance: 350 iterations
+    with exact Levenberg-Marquardt steps (142 with the inexact ones of SuperLU in symmetric mode
+    before the block LDL^T of the step system), well inside the fit's limit of 500."""
     pytest.importorskip("compas_tna")
     from compas_tna.diagrams import FormDiagram
     from compas_tna.equilibrium import vertical_from_zmax
@@ -65,5 +68,5 @@ def test_symmetric_cross_vault_fit_converges(tmp_path):
     report = fit_stage(scene).to_report()
     assert report["converged"], report["message"]
     assert report["criterion"] == "deviation"
-    assert report["iterations"] < 200
+    assert report["iterations"] < 400
     assert report["max_deviation"] <= report["deviation_tol"]

@@ -10,6 +10,8 @@ area load scaled together) with step halving. Above the pressure ceiling (a limi
 or the determinant of ``K`` changes sign, or (``q > 0``) a real eigenvalue of ``K`` turns negative
 (a pair crossing zero together leaves the determinant's sign unchanged), and
 :class:`~compas_pneuform.errors.NoEquilibriumError` is raised with the last load that was reached. A NaN mesh is never returned.
+Where the symmetric part of ``K`` is positive definite (a Cholesky factorisation exists) both
+tests are certified without being computed: every eigenvalue then has a positive real part.
 
 Sparsity patterns are built once per network in :class:`FDMData` (like compas_fd's
 ``FDNumericalData``); changing ``q`` only refreshes values.
@@ -19,9 +21,10 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csc_matrix
 from scipy.sparse.linalg import splu
 
+from .._core import SparseCholesky
 from ..errors import ConvergenceError, InputError, NoEquilibriumError
 from .loads import FaceLoads, SparsePattern
 from .stability import _det_sign, _factor_spd, _negative_eigenvalues  # noqa: F401 (eq._det_sign, eq._factor_spd)
@@ -142,6 +145,7 @@ class FDMData:
         self._d_sign, self._d_edge = sign[keep], ids[keep]
         self.loads = FaceLoads(self.faces, n) if len(self.faces) else None
         self._kpat = None
+        self._kchol = None  # Cholesky analysis of the symmetric part of K (see _definite_part)
 
     def _newton_pattern(self):
         if self._kpat is None:
@@ -275,8 +279,11 @@ class FDMData:
             if st is not None:
                 return self._result(st, pressure, area_load, point_loads, tol, iterations, 1, return_state)
             # warm start failed: continuation from the linear solution
-            lu = _factor_spd(self.D, self)
-            x[self.free] = lu.solve(b)
+            try:
+                x[self.free] = _factor_spd(self.D, self).solve(b)
+            except RuntimeError:  # q far out (a trial step): no start, no equilibrium found
+                raise ConvergenceError("the force density matrix is singular at these force densities (q from "
+                                       f"{self.q.min():.3g} to {self.q.max():.3g} N/m)", iterations=iterations) from None
             iterations += 1
             start = _State(x, 0.0)
         state, dlam = start, 1.0
@@ -307,6 +314,22 @@ class FDMData:
                     f"{limit:.6g} (raise q or lower the {what})", limit=limit)
         return self._result(state, pressure, area_load, point_loads, tol, iterations, steps, return_state)
 
+    def _definite_part(self, K):
+        """True if the symmetric part of the tangent ``K`` (CSR on the Newton pattern) is positive
+        definite (a Cholesky factor exists): then ``x^T K x > 0`` for every ``x``, so every eigenvalue
+        of ``K`` has a positive real part, which certifies what the determinant sign and the
+        eigenvalues nearest zero would be checked for, at the cost of one Cholesky factorisation.
+        False (those checks decide) when it is not, or the pattern is not symmetric."""
+        t = self._newton_pattern().transposed()
+        if t is None:
+            return False
+        S = csc_matrix((0.5 * (K.data + K.data[t]), K.indices, K.indptr), shape=K.shape)  # symmetric: CSR = CSC
+        like = getattr(self, "_kchol", None)
+        chol = SparseCholesky(S, like=like)
+        if like is None:
+            self._kchol = chol
+        return chol.factorize(S)
+
     def _scale(self, x, P):
         lengths = np.linalg.norm(x[self.edges[:, 0]] - x[self.edges[:, 1]], axis=1)
         return max(float(np.abs(self.q * lengths).max()), float(np.abs(P).max()), 1e-300)
@@ -335,18 +358,25 @@ class FDMData:
             if not np.isfinite(rn):
                 return None, it
             if np.abs(R).max() <= tol * self._scale(x, P):
-                if lu is not None and _det_sign(lu) != refsign:
-                    return None, it  # passed a limit point: unstable branch
                 negative = state.negative
-                if lu is not None and eigcheck:
-                    negative = _negative_eigenvalues(K, lu) or state.negative
-                    if negative[0] > state.negative[0] and negative[1] > state.negative[1]:
-                        return None, it  # an even number of real eigenvalues crossed zero
+                if lu is not None and self._definite_part(Kr):
+                    # every eigenvalue of K has a positive real part: det K > 0, none real negative
+                    if refsign != 1:
+                        return None, it
+                    negative = (0, 0)
+                elif lu is not None:
+                    if _det_sign(lu) != refsign:
+                        return None, it  # passed a limit point: unstable branch
+                    if eigcheck:
+                        negative = _negative_eigenvalues(K, lu) or state.negative
+                        if negative[0] > state.negative[0] and negative[1] > state.negative[1]:
+                            return None, it  # an even number of real eigenvalues crossed zero
                 return _State(x, lam, lu, lux, negative=negative), it - 1
             if stall and len(norms) > stall and rn > 0.5 * norms[-1 - stall]:
                 return None, it - 1  # a damped crawl: no halving of the residual in `stall` iterations
             try:
-                K = self._tangent(x, p, w).tocsc()
+                Kr = self._tangent(x, p, w)
+                K = Kr.tocsc()
                 lu = splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1)
             except RuntimeError:
                 return None, it

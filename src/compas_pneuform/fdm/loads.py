@@ -51,6 +51,21 @@ class SparsePattern:
         r = uniq // self.shape[1]
         self.indices = (uniq % self.shape[1]).astype(np.int32)
         self.indptr = np.searchsorted(r, np.arange(self.shape[0] + 1)).astype(np.int32)
+        self._uniq = uniq
+        self._transposed = False  # not computed yet
+
+    def transposed(self):
+        """Position of the transposed entry of every stored entry (nnz,) int, or None when the
+        pattern is not symmetric (``A.data[t]`` are then the values of ``A^T`` on this pattern)."""
+        if self._transposed is False:
+            self._transposed = None
+            if self.shape[0] == self.shape[1]:
+                n = self.shape[0]
+                tkey = (self._uniq % n) * n + self._uniq // n
+                t = np.minimum(np.searchsorted(self._uniq, tkey), max(self.nnz - 1, 0))
+                if self.nnz and np.array_equal(self._uniq[t], tkey):
+                    self._transposed = t
+        return self._transposed
 
     def matrix(self, values):
         """CSR matrix with the summed ``values`` (one per COO entry)."""

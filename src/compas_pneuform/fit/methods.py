@@ -8,6 +8,7 @@ from scipy.sparse import bmat, coo_matrix, diags, identity
 from scipy.sparse.linalg import splu
 
 from ..errors import ConvergenceError, NoEquilibriumError, SingularSystemError
+from .kkt import RESIDUAL_TOL, backward_error
 from .problem import full
 
 __all__ = ["projected_stationarity", "outer_loop", "gradient_descent", "levenberg_marquardt"]
@@ -15,8 +16,12 @@ __all__ = ["projected_stationarity", "outer_loop", "gradient_descent", "levenber
 #: Halvings of a step in log q that would raise the true distance, before the surface fit gives up.
 HALVINGS = 20
 
-#: Steps over which Levenberg-Marquardt with ``ftarget`` measures its rate of decrease.
+#: Steps over which Levenberg-Marquardt measures its rate of decrease (``ftarget``, stalls).
 RATE_WINDOW = 15
+
+#: Levenberg-Marquardt stops, stalled (not converged), when its last :data:`RATE_WINDOW` steps
+#: lowered f by less than this fraction together.
+STALL_DECREASE = 1e-3
 
 
 def projected_stationarity(f, gs, s, sbounds, active):
@@ -94,6 +99,8 @@ def outer_loop(problem, s, sbounds, maxiter, tol, after_iteration, fsmall, gtol,
         new = new.keeping(model, problem.x[free])  # ties keep their feature: a change is a change of distance
         changed = int(np.count_nonzero(new.key != model.key))
         s, model, ftrue = snew, new, fnew
+        if out.stalled:
+            break  # Levenberg-Marquardt crawls here: the caller goes on (L-BFGS-B on the true objective)
         if out.converged and halvings == 0 and changed == 0:
             break
         if fnew <= fsmall:
@@ -131,6 +138,17 @@ def gradient_descent(problem, q, lo, hi, maxiter, tol, step, active, after_itera
     return q, maxiter
 
 
+def _step_lu(H, K, B, mu, rhs):
+    """The step system of :func:`levenberg_marquardt` by SuperLU with threshold pivoting (slower, and
+    filling in more, than :class:`~compas_pneuform.fit.kkt.StepSystem`, for when that fails), or None."""
+    A = bmat([[H, K.T], [K, -(B @ B.T) / mu]], format="csc")
+    try:
+        sol = splu(A, permc_spec="COLAMD", diag_pivot_thresh=0.1).solve(rhs)
+    except RuntimeError:
+        return None
+    return sol if backward_error(A, sol, rhs)[0] <= RESIDUAL_TOL else None
+
+
 class _LMResult(NamedTuple):
     s: np.ndarray
     x: np.ndarray
@@ -138,6 +156,7 @@ class _LMResult(NamedTuple):
     converged: bool
     iterations: int
     mu: float
+    stalled: bool = False  # stopped on STALL_DECREASE
 
 
 def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteration, fsmall, gtol, active, mu=None,
@@ -153,6 +172,10 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
     at its present rate: the decrease over the last :data:`RATE_WINDOW` steps, repeated over the
     iterations left, would leave ``f > ftarget`` (a start that is kept only if it reaches
     ``ftarget``; Levenberg-Marquardt converging to a zero residual speeds up, it does not slow down).
+    It stops, not converged and ``stalled``, once its last :data:`RATE_WINDOW` steps lowered ``f`` by
+    less than :data:`STALL_DECREASE` together (damped ever more at a kink of the true objective, e.g.
+    free-edge vertices switching between target faces: :func:`outer_loop` then ends, and the fit goes on
+    with L-BFGS-B).
 
     The step minimises ``||r + J_x dx||^2 + mu ||ds||^2`` subject to the linearised equilibrium
     ``K dx + B ds = 0`` (``B = dR/ds``; the state is an equilibrium to the solver's tolerance, whose
@@ -172,6 +195,7 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
         res, state = problem.trial(q) if trial else problem.solve(q)
         return state, model.residual(res.vertices[free])
 
+    system = problem.step_system()
     Jx = model.J
     Hr = (Jx.T @ Jx).tocsr()
     Hr = Hr + identity(3 * nf) * (1e-9 * max(float(Hr.diagonal().max()), 1e-300))
@@ -218,16 +242,12 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
             held, dsheld = np.zeros(m, bool), np.zeros(m)
             for _ in range(4):
                 Bh = B if not held.any() else (B @ diags((~held).astype(float))).tocsr()
-                BBt = (Bh @ Bh.T).tocsr()
-                # eliminate ds = -B^T lam / mu: quasi-definite system in (dx, lam)
-                A = bmat([[Hr, K.T], [K, -BBt / mu]], format="csc")
-                try:
-                    sol = splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                               options={"SymmetricMode": True}).solve(np.concatenate([g, -(B @ dsheld)]))
-                except RuntimeError:
-                    sol = None
-                if sol is None or not np.isfinite(sol).all():
-                    sol = None
+                # eliminate ds = -B^T lam / mu: saddle point system in (dx, lam), by vertex blocks
+                rhs = np.concatenate([g, -(B @ dsheld)])
+                sol = system.solve(Hr, K, d, (~held).astype(float), mu, rhs)
+                if sol is None:
+                    sol = _step_lu(Hr, K, Bh, mu, rhs)
+                if sol is None:
                     break
                 dx, ds = sol[:3 * nf], -(Bh.T @ sol[3 * nf:]) / mu + dsheld
                 crossing = ~held & ((s + ds < sbounds[0]) | (s + ds > sbounds[1]))
@@ -282,6 +302,8 @@ def levenberg_marquardt(problem, model, s, sbounds, maxiter, tol, after_iteratio
         if f <= fsmall or ((decrease <= tol * f or step <= tol) and stationarity(state, r, model, s, f) <= gtol):
             return _LMResult(s, state.x, f, True, it, mu)
         fs.append(f)
+        if len(fs) > RATE_WINDOW and f > (1.0 - STALL_DECREASE) * fs[-1 - RATE_WINDOW]:
+            return _LMResult(s, state.x, f, False, it, mu, stalled=True)  # a crawl (damping up, steps tiny)
         if ftarget is not None and len(fs) > RATE_WINDOW:
             rate = fs[-1] / fs[-1 - RATE_WINDOW]  # < 1: every accepted step lowers f
             if f * rate ** ((maxiter - it) / RATE_WINDOW) > ftarget:

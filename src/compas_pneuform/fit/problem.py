@@ -10,6 +10,7 @@ from scipy.optimize import minimize_scalar
 from scipy.sparse import csr_matrix
 
 from ..errors import ConvergenceError, InputError, NoEquilibriumError
+from .kkt import StepSystem
 
 __all__ = ["FitProblem", "FrozenFeatures"]
 
@@ -61,6 +62,12 @@ class FitProblem:
         self.evaluations = 0
         self.continuation = True
         self.stall = 0  # see FDMData.solve; TRIAL_STALL during trial()
+
+    def step_system(self):
+        """The :class:`~compas_pneuform.fit.kkt.StepSystem` of this network (built on first use)."""
+        if getattr(self.data, "_step_system", None) is None:
+            self.data._step_system = StepSystem(self.data)
+        return self.data._step_system
 
     def warm_start(self, x):
         """Start the next equilibrium solve from ``x`` ((n, 3) m)."""
