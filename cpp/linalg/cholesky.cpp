@@ -1,5 +1,7 @@
 #include "cholesky.hpp"
 
+#include "linalg/supernodal.hpp"
+
 #include <Eigen/Cholesky>
 #include <Eigen/OrderingMethods>
 #include <algorithm>
@@ -331,51 +333,28 @@ bool SparseCholesky::same_pattern(const SpMat& A) const {
 }
 
 bool SparseCholesky::factorize(const double* Ax) {
-  using Eigen::Dynamic;
   using MapM = Eigen::Map<Eigen::MatrixXd, 0, Eigen::OuterStride<>>;
   if (!sym_) throw std::logic_error("cholesky: factorize before analyze");
   const CholeskySymbolic& S = *sym_;
   ok_ = false;
-  const int n = S.n, ns = S.nsuper();
+  const int ns = S.nsuper();
   lx_.assign(size_t(S.lpx.back()), 0.0);
   double* lx = lx_.data();
   for (size_t q = 0; q < S.amap.size(); ++q)
     if (S.amap[q] >= 0) lx[S.amap[q]] += Ax[q];
-  std::vector<int> head(ns, -1), next(ns, -1), lpos(ns, 0), map(n), rel(S.max_nsrow);
-  AlignedVector cbuf(size_t(std::max<std::int64_t>(S.cmax, 1)));
+  SupernodalLists lists(S);
   std::vector<double> diag(S.max_nsrow);
-  const int* ls = S.ls.data();
   for (int s = 0; s < ns; ++s) {
-    const int k1 = S.super[s], k2 = S.super[s + 1], nscol = k2 - k1;
-    const int psi = S.lpi[s], nsrow = S.lpi[s + 1] - psi;
+    const int nscol = S.super[s + 1] - S.super[s];
+    const int nsrow = S.lpi[s + 1] - S.lpi[s];
     double* Ls = lx + S.lpx[s];
-    for (int k = 0; k < nsrow; ++k) map[ls[psi + k]] = k;
     for (int k = 0; k < nscol; ++k) diag[k] = Ls[std::int64_t(k) * nsrow + k];
-    // updates from the descendants whose patterns reach columns k1..k2-1
-    for (int d = head[s], dnext; d != -1; d = dnext) {
-      dnext = next[d];
-      const int pdi = S.lpi[d], pdend = S.lpi[d + 1], nsrow_d = pdend - pdi;
-      const int ndcol = S.super[d + 1] - S.super[d];
-      const int p1 = pdi + lpos[d];
-      int p2 = p1;
-      while (p2 < pdend && ls[p2] < k2) ++p2;
-      const int ndrow1 = p2 - p1, ndrow2 = pdend - p1;
+    // updates L_d L_d^T from the descendants whose patterns reach the columns of s
+    lists.update(S, s, Ls, [&](int d, int nsrow_d, int ndcol, int r0, int ndrow2, int ndrow1,
+                               Eigen::Map<Eigen::MatrixXd>& C) {
       MapM Ld(lx + S.lpx[d], nsrow_d, ndcol, Eigen::OuterStride<>(nsrow_d));
-      Eigen::Map<Eigen::MatrixXd> C(cbuf.data(), ndrow2, ndrow1);
-      C.noalias() = Ld.middleRows(p1 - pdi, ndrow2) * Ld.middleRows(p1 - pdi, ndrow1).transpose();
-      for (int i = 0; i < ndrow2; ++i) rel[i] = map[ls[p1 + i]];
-      for (int j = 0; j < ndrow1; ++j) {
-        double* col = Ls + std::int64_t(rel[j]) * nsrow;
-        const double* cj = cbuf.data() + std::int64_t(j) * ndrow2;
-        for (int i = j; i < ndrow2; ++i) col[rel[i]] -= cj[i];
-      }
-      lpos[d] = p2 - pdi;
-      if (p2 < pdend) {
-        const int t = S.supermap[ls[p2]];
-        next[d] = head[t];
-        head[t] = d;
-      }
-    }
+      C.noalias() = Ld.middleRows(r0, ndrow2) * Ld.middleRows(r0, ndrow1).transpose();
+    });
     MapM Lsm(Ls, nsrow, nscol, Eigen::OuterStride<>(nsrow));
     Eigen::Ref<Eigen::MatrixXd> D = Lsm.topLeftCorner(nscol, nscol);
     if (Eigen::internal::llt_inplace<double, Eigen::Lower>::blocked(D) >= 0) return false;
@@ -387,10 +366,7 @@ bool SparseCholesky::factorize(const double* Ax) {
       auto B = Lsm.bottomRows(nsrow - nscol);
       D.transpose().triangularView<Eigen::Upper>().solveInPlace<Eigen::OnTheRight>(B);
       if (!B.allFinite()) return false;
-      lpos[s] = nscol;
-      const int t = S.supermap[ls[psi + nscol]];
-      next[s] = head[t];
-      head[t] = s;
+      lists.done(S, s, nscol);
     }
   }
   ok_ = true;
@@ -398,14 +374,11 @@ bool SparseCholesky::factorize(const double* Ax) {
 }
 
 void SparseCholesky::solve_in_place(double* B, int nrhs) const {
-  using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   using MapC = Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>>;
   if (!ok_) throw std::logic_error("cholesky: solve without a successful factorisation");
   const CholeskySymbolic& S = *sym_;
-  const int n = S.n, ns = S.nsuper();
-  RowMat X(n, nrhs), T(S.max_nsrow, nrhs);
-  for (int c = 0; c < nrhs; ++c)
-    for (int k = 0; k < n; ++k) X(k, c) = B[std::int64_t(c) * n + S.perm[k]];
+  const int ns = S.nsuper();
+  RowMatrix X = gather(S, B, nrhs), T(S.max_nsrow, nrhs);
   const int* ls = S.ls.data();
   for (int s = 0; s < ns; ++s) {  // L y = P b
     const int k1 = S.super[s], nscol = S.super[s + 1] - k1, psi = S.lpi[s], nsrow = S.lpi[s + 1] - psi;
@@ -431,8 +404,7 @@ void SparseCholesky::solve_in_place(double* B, int nrhs) const {
     }
     L.topRows(nscol).transpose().triangularView<Eigen::Upper>().solveInPlace(Xs);
   }
-  for (int c = 0; c < nrhs; ++c)
-    for (int k = 0; k < n; ++k) B[std::int64_t(c) * n + S.perm[k]] = X(k, c);
+  scatter(S, X, B);
 }
 
 Eigen::VectorXd SparseCholesky::solve(const Eigen::VectorXd& b) const {
