@@ -116,6 +116,32 @@ def test_pressurised_sphere_octant_with_symmetry_planes(pressure_model):
     assert np.allclose(res.membrane_forces, p * lam * R0 / 2, rtol=0.02)
 
 
+def test_follower_pressure_by_inexact_gmres_steps_stays_quadratic_and_exact():
+    """The free-rim follower pressure has a non-symmetric tangent: Newton steps by GMRES, each
+    stopped at a relative residual that shrinks with Newton's (its forcing term). The convergence
+    must stay quadratic, and the state must be the one of the volume pressure model (whose tangent
+    is symmetric, solved by Cholesky alone): on the symmetry planes both loads are the same."""
+    nu, R0 = 0.3, 1.0
+    p = E * T0 * (1.2 - 1 / 1.2) / ((1 - nu) * R0)
+    V, T = sphere_octant(R0, 16)
+    states = {}
+    for pressure_model in ("volume", "follower"):
+        model = MembraneModel(rest_vertices=V, triangles=T, fixed=[], E=E, nu=nu, fixed_dofs=np.abs(V) < 1e-12,
+                              pressure_model=pressure_model)
+        first = model.solve(thickness=T0, pressure=p)
+        again = model.solve(thickness=T0, pressure=1.1 * p, x0=first.vertices, chord=False)
+        assert again.converged and again.load_steps == 1
+        states[pressure_model] = again.vertices
+    K = model.hessian(again.vertices, thickness=T0, pressure=1.1 * p)
+    assert abs(K - K.T).max() > 1e-3 * abs(K).max()  # a non-symmetric tangent: the GMRES path
+    e = np.array(again.residual_history)
+    k = len(e) - 3
+    order = np.log(e[k + 2] / e[k + 1]) / np.log(e[k + 1] / e[k])
+    assert order > 1.8, e
+    u = np.abs(states["volume"] - V).max()
+    assert np.abs(states["follower"] - states["volume"]).max() <= 1e-8 * u
+
+
 def test_cylinder_with_fixed_ends():
     # lam_theta^2 = 1 + 2 (1 - nu^2) p R0 / (E t0) away from the fixed ends.
     nu, R0, lam = 0.3, 1.0, 1.05

@@ -140,7 +140,9 @@ class Model {
                   Eigen::VectorXd* rint_out = nullptr, Eigen::VectorXd* rext_out = nullptr);
   void assemble_regulariser(const Loads& L);
   bool factorize(double mu, bool symmetric, SolveStats& st);
-  Eigen::VectorXd solve_free(const Eigen::VectorXd& rhs_free, bool transpose);
+  // rtol: relative residual the iterative (GMRES) solve of a non-symmetric K may stop at (a Newton
+  // step's forcing term); direct solves and rtol <= 1e-12 are exact to rounding
+  Eigen::VectorXd solve_free(const Eigen::VectorXd& rhs_free, bool transpose, double rtol = 0.0);
   bool newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOptions& o, double& mu, SolveStats& st,
               int& its);
   double free_norm_inf(const Eigen::VectorXd& r) const;
@@ -191,7 +193,7 @@ class Model {
   bool nonsym_ = false;   // the last factorisation was of a non-symmetric matrix
   bool precond_ = false;  // ... and chol_ holds its symmetric part (GMRES); else lu_ holds K_
   bool lu_factor();       // SparseLU of the current K_ values
-  Eigen::VectorXd gmres(const Eigen::VectorXd& b, bool transpose, bool& converged) const;
+  Eigen::VectorXd gmres(const Eigen::VectorXd& b, bool transpose, bool& converged, double rtol = 0.0) const;
   // last converged state, for adjoint solves
   bool have_state_ = false, state_factored_ = false;
   bool tangent_at_state_ = false;  // kvals_ holds the tangent at the converged state (solver.cpp)

@@ -132,14 +132,16 @@ bool Model::lu_factor() {
 // the symmetric part S of K. With S positive definite, M^-1 K = I + S^-1 A (A the antisymmetric
 // part) has its eigenvalues on the line 1 + i t, |t| <= ||S^-1/2 A S^-1/2||: small for load
 // stiffnesses that are a perturbation of the membrane's, so a few iterations suffice.
-// Converged: ||b - K x|| <= max(1e-12 ||b||, 1e-15 ||K||_1 ||x||) (the second: a backward error a
-// direct solver would give; the attainable residual grows with the conditioning of K). Not
-// converged after 120 iterations or when a restart cycle does not halve the residual.
-Eigen::VectorXd Model::gmres(const Eigen::VectorXd& b, bool transpose, bool& converged) const {
+// Converged: ||b - K x|| <= max(rtol ||b||, 1e-12 ||b||, 1e-15 ||K||_1 ||x||) (the last: a backward
+// error a direct solver would give; the attainable residual grows with the conditioning of K; rtol:
+// a Newton step's forcing term). Not converged after 120 iterations or when a restart cycle does
+// not halve the residual.
+Eigen::VectorXd Model::gmres(const Eigen::VectorXd& b, bool transpose, bool& converged, double rtol) const {
   const int n = nfree_, m = 30, maxit = 120;
   double knorm = 0.0;
   for (int j = 0; j < nfree_; ++j) knorm = std::max(knorm, K_.col(j).cwiseAbs().sum());
-  double tol = 1e-12 * b.norm();
+  const double rel = std::max(rtol, 1e-12);
+  double tol = rel * b.norm();
   Eigen::VectorXd x = Eigen::VectorXd::Zero(n), r = b, w(n), z(n);
   Eigen::MatrixXd V(n, m + 1), H = Eigen::MatrixXd::Zero(m + 1, m);
   Eigen::VectorXd g(m + 1), cs(m), sn(m);
@@ -191,18 +193,18 @@ Eigen::VectorXd Model::gmres(const Eigen::VectorXd& b, bool transpose, bool& con
     apply(x, w);
     r = b - w;
     beta = r.norm();
-    tol = std::max(1e-12 * b.norm(), 1e-15 * knorm * x.norm());
+    tol = std::max(rel * b.norm(), 1e-15 * knorm * x.norm());
     if (!std::isfinite(beta)) break;
   }
   converged = beta <= tol && x.allFinite();
   return x;
 }
 
-Eigen::VectorXd Model::solve_free(const Eigen::VectorXd& b, bool transpose) {
+Eigen::VectorXd Model::solve_free(const Eigen::VectorXd& b, bool transpose, double rtol) {
   if (!nonsym_) return chol_.solve(b);
   if (precond_) {
     bool converged;
-    Eigen::VectorXd x = gmres(b, transpose, converged);
+    Eigen::VectorXd x = gmres(b, transpose, converged, rtol);
     if (converged) return x;
     precond_ = false;  // from now on this K_ is solved by LU
     if (!lu_factor()) return Eigen::VectorXd::Constant(b.size(), std::numeric_limits<double>::quiet_NaN());
@@ -270,6 +272,10 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
     }
     if (its >= o.maxiter) return false;
     bool stagnant = its > 0 && rn > 0.1 * rn_prev;  // no longer converging quadratically
+    // inexact Newton (Eisenstat & Walker): an iterative solve of the step stops at a relative
+    // residual that shrinks with the residual (<= 1e-2, rn / scale near the solution), so the
+    // convergence stays quadratic while the far iterates do not pay for 12 digits
+    const double forcing = std::min(1e-2, rn / std::max(scale, 1e-300));
     rn_prev = rn;
     for (int i = 0; i < 3 * nv_; ++i)
       if (fid_[i] >= 0) rf[fid_[i]] = r[i];
@@ -283,7 +289,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
       if (mu > 1e8) return false;
       if (!factorize(mu, sym, st)) continue;
       double t1 = now();
-      d = -solve_free(rf, false);
+      d = -solve_free(rf, false, forcing);
       st.t_solve += now() - t1;
       if (!d.allFinite()) continue;
       const double dmax = d.lpNorm<Eigen::Infinity>();
@@ -378,7 +384,7 @@ bool Model::newton(Eigen::VectorXd& x, const Loads& L, double lam, const SolveOp
       for (int i = 0; i < 3 * nv_; ++i)
         if (fid_[i] >= 0) rf[fid_[i]] = r[i];
       double t1 = now();
-      Eigen::VectorXd dc = -solve_free(rf, false);
+      Eigen::VectorXd dc = -solve_free(rf, false, forcing);
       st.t_solve += now() - t1;
       const double slope = rf.dot(dc);
       if (dc.allFinite() && dc.lpNorm<Eigen::Infinity>() <= cap && (!sym || slope < 0.0)) {

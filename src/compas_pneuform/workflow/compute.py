@@ -348,8 +348,11 @@ def materialise_stage(fit, settings, mat, say, coarse=None, cables=None, ties=No
     laddered = float(settings.norm) != 2.0 and int(settings.norm_maxiter) > 0 and not ga
     norm = float(settings.norm)
     if coarse is not None:
+        initial_state = problem.state  # the initial design's equilibrium: the warm start if the coarse start fails
         finished = finish_from_coarse(problem, coarse, settings, bkw, free_rest, laddered, say)
-        if finished is not None:
+        if finished is None:
+            problem.warm_start(*initial_state)
+        else:
             return MaterialiseStage(problem=problem, init=init, initial_deviation=d0,
                                     sum_of_squares=coarse[0].sum_of_squares, result=finished[0],
                                     norms=[norm if laddered else 2.0], bounds=finished[1],
@@ -607,8 +610,8 @@ def run_pipeline(scene, *, settings=None, progress=False, on_stage=None):
     say.begin("fit")
     plan = coarse_plan(scene, ms, say)
     fit = fit_from(scene, None if plan is None else plan.q0, progress, say)
-    report = fit.to_report()
-    say("fit", "fit: max deviation {:.4g} m ({:.3%} of span)".format(report["max_deviation"], report["max_deviation_ratio"] or 0))
+    dev = float(np.max(fit.result.deviation))  # m (the report is in the scene's units)
+    say("fit", "fit: max deviation {:.4g} m ({:.3%} of span)".format(dev, dev / fit.span if fit.span else 0.0))
     stage, mstage = "initial", None
     try:
         coarse = None if plan is None else coarse_materialise(plan, fit, ms, mat, say)
