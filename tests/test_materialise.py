@@ -229,6 +229,38 @@ def test_optimiser_recovers_the_analytic_rest_scale_of_a_pressurised_sphere():
     assert res.max_deviation < 2e-5 * R
 
 
+@pytest.mark.parametrize("grouped", [False, True])
+def test_first_step_scales_the_first_trial_point_only(grouped):
+    """``first_step`` shortens L-BFGS-B's first step: its trial point lies at that fraction of the
+    default one's distance from the start, in every variable (a uniform scale of the variables),
+    and the optimisation still lowers the objective."""
+    seen = {}
+    for first in (1.0, 0.01):
+        pb = problem("surface")
+        calls, values = [], []
+        evaluate = pb.evaluate
+
+        def spy(tau, strain, pressure, **kw):
+            calls.append(np.concatenate([np.asarray(tau, float), [strain, pressure]]))
+            ev = evaluate(tau, strain, pressure, **kw)
+            values.append(ev.objective)
+            return ev
+
+        pb.evaluate = spy
+        kw = dict(strain0=0.1, pressure0=800.0, maxiter=30, first_step=first)  # no bound in reach of the full step
+        if grouped:
+            labels = np.arange(len(pb.faces)) % 2
+            res = mt.optimise_grouped(pb, labels, group_thickness0=[0.8, 0.6], **kw)
+        else:
+            res = mt.optimise(pb, thickness0=np.full(len(pb.faces), 0.8), **kw)
+        seen[first] = (calls[1] - calls[0], res, values[0])
+    full, short = seen[1.0][0], seen[0.01][0]
+    assert np.abs(full).max() > 0
+    assert np.allclose(short, 0.01 * full, rtol=1e-9, atol=1e-12 * np.abs(full).max())
+    for _, res, start in seen.values():
+        assert res.objective < 0.9 * start
+
+
 def test_optimise_reduces_the_deviation_and_the_ga_runs():
     V, F, E, B = pillow()
     pb = mt.MaterialiseProblem(target_vertices=V, faces=F, fixed=B, E=5e7, nu=0.38, thickness=2e-3, area_load=313.92)

@@ -201,7 +201,7 @@ def gauss_newton_scale(fun, z0, probes=16):
 def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pressure_bounds, fix_pressure,
             maxiter, tol, callback, method, labels=None, free_rest=False, offset0=None, deviation_tol=0.0,
             rest_bound=3.0, norm=2.0, rest_limit=None, cable_rest0=None, cable_strain=None, cable_bounds=(-1.0, 4.0),
-            change_tol=0.0, change_window=10, precondition=False, rung_tol=0.0):
+            change_tol=0.0, change_window=10, precondition=False, rung_tol=0.0, first_step=1.0):
     t_start = time.perf_counter()
     if cable_rest0 is None and len(problem.cables):
         cable_rest0 = problem.cable_rest_length
@@ -227,7 +227,9 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         bnds += [tuple(map(float, cable_bounds))] * len(fun.cable_ref)
     z0 = np.concatenate(z0)
     lo_b, hi_b = np.array([b[0] for b in bnds], float), np.array([b[1] for b in bnds], float)
-    scale = gauss_newton_scale(fun, z0) if precondition else np.ones_like(z0)
+    # with every variable bounded, L-BFGS-B's first step (and each restart's) is minus the gradient
+    # in y = scale z, i.e. -g_z / scale^2 in z: a uniform factor 1 / sqrt(first_step) shortens it
+    scale = (gauss_newton_scale(fun, z0) if precondition else np.ones_like(z0)) / np.sqrt(float(first_step))
 
     stop = {"criterion": None, "message": None, "stall": False}
     since = [0]  # iterations of the history before the last restart after a stall
@@ -295,7 +297,7 @@ def _lbfgsb(problem, M, z_tau0, strain0, pressure0, *, bounds, strain_bounds, pr
         # the scaled stage ended on L-BFGS-B's own test before one change window: the scaling did
         # not suit this start (seen as a stop after 2 iterations at the initial deviation); the
         # stage goes on unscaled from its best point
-        scale = np.ones_like(z0)
+        scale = np.ones_like(z0) / np.sqrt(float(first_step))
         opt, remaining = run(scale, z0 if fun.best[1] is None else fun.best[1], remaining)
     z = fun.best[1] if fun.best[1] is not None else opt.x / scale
     tau, c, p, offset = fun.split(z)
@@ -396,6 +398,7 @@ def optimise(
     change_window=10,
     precondition=False,
     rung_tol=0.0,
+    first_step=1.0,
 ):
     """Optimise the relative thickness per face, the rest scale r and the pressure p (eq 18).
 
@@ -476,6 +479,13 @@ def optimise(
         below its last exponent): also stop (converged, ``criterion="rung"``) once the max
         deviation of the best point fell by at most this fraction of its value over the last
         ``change_window`` iterations (or rose); 0 (default) switches the test off.
+    first_step : float
+        Adjoint only: factor of L-BFGS-B's first step (and of the first after each restart),
+        taken before it knows any curvature: minus the gradient in its variables, every variable
+        being bounded. The variables are scaled by ``1 / sqrt(first_step)``, a uniform scale that
+        L-BFGS-B's later steps do not depend on. A stage that starts at an optimum carried over
+        from a coarser level takes a short one: the full step leaves the FEM's equilibrium on fine
+        meshes.
 
     Returns
     -------
@@ -499,7 +509,7 @@ def optimise(
                        rest_limit=rest_limit,
                        offset0=offset0, cable_rest0=cable_rest0, cable_strain=cable_strain, cable_bounds=cable_bounds,
                        change_tol=float(change_tol), change_window=int(change_window),
-                       precondition=bool(precondition), rung_tol=float(rung_tol))
+                       precondition=bool(precondition), rung_tol=float(rung_tol), first_step=float(first_step))
     if method == "ga":
         return _ga(problem, np.clip(tau0, *bounds), strain0, pressure0, bounds=bounds,
                    fix_pressure=not optimise_pressure, maxiter=maxiter, tol=max(tol, 1e-6), seed=seed,
@@ -533,6 +543,7 @@ def optimise_grouped(
     change_tol=0.0,
     change_window=10,
     precondition=False,
+    first_step=1.0,
 ):
     """Re-optimise k group thicknesses, r and p with the face-to-group assignment fixed.
 
@@ -549,7 +560,7 @@ def optimise_grouped(
         Start relative thickness of each group.
     strain0, pressure0, bounds, optimise_pressure, maxiter, tol, strain_bounds, pressure_bounds, free_rest,
     rest_bound, rest_limit, deviation_tol, norm, callback, cable_rest0, cable_strain, cable_bounds, change_tol,
-    change_window, precondition
+    change_window, precondition, first_step
         As in :func:`optimise`.
     offset0 : array_like (N, 3), optional
         Start rest offset (m) with ``free_rest`` (e.g. the ungrouped result's ``rest_offset``).
@@ -573,4 +584,4 @@ def optimise_grouped(
                    labels=labels, free_rest=free_rest, offset0=offset0, deviation_tol=deviation_tol,
                    rest_bound=rest_bound, norm=norm, rest_limit=rest_limit, cable_rest0=cable_rest0,
                    cable_strain=cable_strain, cable_bounds=cable_bounds, change_tol=float(change_tol),
-                   change_window=int(change_window), precondition=bool(precondition))
+                   change_window=int(change_window), precondition=bool(precondition), first_step=float(first_step))

@@ -15,6 +15,7 @@ from ..materialise.catalogue import required_cord
 from ..materialise.catalogue import rest_length_for_force
 from .continuation import exponents
 from .continuation import ladder
+from .multilevel import COARSE_FIRST_STEP
 from .stages import GroupStage
 
 __all__ = ["choose_cords", "group_cables", "group_stage", "needs_ladder", "recut_cables"]
@@ -183,6 +184,8 @@ def group_stage(mstage, k, settings, say, target=None):
     # it carries the converged per-face stage's quality over (max deviation no worse)
     bar = float(opt.max_deviation) if mstage.from_coarse and settings.coarse_finish and opt.converged else 0.0
     gkw["deviation_tol"] = max(float(gkw["deviation_tol"]), bar)
+    if mstage.from_coarse:  # from an optimum carried over from the coarser level: a short first step
+        gkw["first_step"] = COARSE_FIRST_STEP
 
     def grouped(res, P):
         if res is None:
