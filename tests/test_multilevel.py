@@ -8,12 +8,14 @@ from compas.datastructures import Mesh
 from compas_pneuform.discrete.arrays import mesh_arrays
 from compas_pneuform.discrete.hierarchy import coarsen
 from compas_pneuform.discrete.triangulation import triangulate
+from compas_pneuform.errors import SceneError
 from compas_pneuform.scene import FormworkScene
 from compas_pneuform.workflow.compute import run_pipeline
 from compas_pneuform.workflow.multilevel import coarser
 from compas_pneuform.workflow.multilevel import fem_prolongation
 from compas_pneuform.workflow.multilevel import prolonged_forcedensities
 from compas_pneuform.workflow.multilevel import restricted_cables
+from compas_pneuform.workflow.settings import MaterialiseSettings
 
 
 def mixed_mesh():
@@ -191,15 +193,27 @@ def test_a_carried_start_without_equilibrium_is_scaled_above_the_load():
 def test_the_grouped_stage_stops_once_it_carries_the_per_face_quality_over(both):
     """On the pillow the coarse level fits its own vertices far closer than the fine mesh can (the
     fine per-face stage runs on to the objective-change test); the grouped stage stops as soon as it
-    is no worse than that converged per-face result, and without ``coarse_finish`` it runs on."""
+    is no worse than that converged per-face result, and without ``coarse_finish`` it runs on. With
+    the default short first step (``coarse_first_step``) the grouped stage here meets the
+    objective-change test first, so the rule is shown with the full first step."""
     report = both[0].to_report()
     m, g = report["materialise"], report["grouped"]
     assert m["converged"] and m["criterion"] == "objective_change"
-    assert g["converged"] and g["criterion"] == "per_face_deviation"
-    assert g["max_deviation"] <= m["max_deviation"]
-    assert "the per-face stage's" in g["optimiser_message"]
-    on = run_pipeline(scene(coarse_finish=False)).to_report()["grouped"]
-    assert on["criterion"] == "objective_change" and on["iterations"] > g["iterations"]
+    assert g["converged"] and g["criterion"] in ("objective_change", "per_face_deviation")
+    full = run_pipeline(scene(coarse_first_step=1.0)).to_report()
+    m1, g1 = full["materialise"], full["grouped"]
+    assert m1["converged"] and m1["criterion"] == "objective_change"
+    assert g1["converged"] and g1["criterion"] == "per_face_deviation"
+    assert g1["max_deviation"] <= m1["max_deviation"]
+    assert "the per-face stage's" in g1["optimiser_message"]
+    on = run_pipeline(scene(coarse_finish=False, coarse_first_step=1.0)).to_report()["grouped"]
+    assert on["criterion"] == "objective_change" and on["iterations"] > g1["iterations"]
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan")])
+def test_a_first_step_outside_0_1_is_refused(bad):
+    with pytest.raises(SceneError, match="settings.materialise.coarse_first_step"):
+        MaterialiseSettings.from_scene(scene(), {"coarse_first_step": bad})
 
 
 def test_a_stage_that_did_not_converge_sets_no_bar():

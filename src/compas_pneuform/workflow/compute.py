@@ -44,7 +44,6 @@ from .deadends import StageFailure
 from .deadends import repaired_start
 from .continuation import ladder
 from .grouped import group_stage
-from .multilevel import COARSE_FIRST_STEP
 from .multilevel import levels
 from .multilevel import prolonged_forcedensities
 from .multilevel import prolonged_start
@@ -410,7 +409,7 @@ def finish_from_coarse(problem, coarse, settings, bkw, free_rest, laddered, say)
     opt = optimise(problem, thickness0=start.relative_thickness, strain0=start.strain, pressure0=start.pressure,
                    maxiter=budget, free_rest=free_rest,
                    offset0=start.rest_offset, norm=float(settings.norm) if laddered else 2.0,
-                   cable_rest0=start.cable_rest_length, first_step=COARSE_FIRST_STEP,
+                   cable_rest0=start.cable_rest_length, first_step=float(settings.coarse_first_step),
                    **dict(kw, deviation_tol=max(kw["deviation_tol"], bar)))
     if opt.criterion == "deviation" and bar > kw["deviation_tol"]:
         opt = opt._replace(criterion="coarse_deviation", message=COARSE_MESSAGE.format(opt.max_deviation, bar))

@@ -15,7 +15,6 @@ from ..materialise.catalogue import required_cord
 from ..materialise.catalogue import rest_length_for_force
 from .continuation import exponents
 from .continuation import ladder
-from .multilevel import COARSE_FIRST_STEP
 from .stages import GroupStage
 
 __all__ = ["choose_cords", "group_cables", "group_stage", "needs_ladder", "recut_cables"]
@@ -185,7 +184,7 @@ def group_stage(mstage, k, settings, say, target=None):
     bar = float(opt.max_deviation) if mstage.from_coarse and settings.coarse_finish and opt.converged else 0.0
     gkw["deviation_tol"] = max(float(gkw["deviation_tol"]), bar)
     if mstage.from_coarse:  # from an optimum carried over from the coarser level: a short first step
-        gkw["first_step"] = COARSE_FIRST_STEP
+        gkw["first_step"] = float(settings.coarse_first_step)
 
     def grouped(res, P):
         if res is None:

@@ -16,10 +16,8 @@ What is carried over (:func:`prolonged_forcedensities`, :func:`prolonged_start`)
   linear map of :class:`~compas_pneuform.discrete.hierarchy.Coarsening`;
 - cable rest lengths: a cable on a coarse cable keeps its rest strain.
 
-The fine stages started from these take a first L-BFGS-B step a hundredth of its own
-(:data:`COARSE_FIRST_STEP`): near the carried optimum the full first step (minus the gradient in
-the optimiser's variables) left the FEM's equilibrium at 24,576 triangles, and each such trial
-point cost a failed parameter continuation.
+The fine stages started from these take a short first L-BFGS-B step
+(``settings.materialise.coarse_first_step``, :class:`~compas_pneuform.workflow.settings.MaterialiseSettings`).
 
 Only exact subdivisions are taken (every new vertex at its edge's midpoint or its face's
 centroid, to :data:`EXACT` of the mean edge length), so that both levels describe one surface.
@@ -38,10 +36,6 @@ from ..discrete.hierarchy import MIDPOINT
 from ..discrete.hierarchy import Coarsening
 from ..discrete.hierarchy import coarsen
 from ..scene import FormworkScene
-
-#: First step of L-BFGS-B (``first_step`` of :func:`~compas_pneuform.materialise.optimise.optimise`)
-#: in the stages that start from the coarser level's result.
-COARSE_FIRST_STEP = 0.01
 
 __all__ = ["EXACT", "Level", "coarser", "levels", "prolonged_forcedensities", "fem_prolongation", "prolonged_start", "restricted_cables"]
 

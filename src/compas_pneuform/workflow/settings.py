@@ -138,6 +138,11 @@ class MaterialiseSettings(Settings):
     converged per-face result, and the grouped stage (``"per_face_deviation"``) as soon as its max
     deviation is no worse than the converged fine per-face stage's: the optimisation happened on
     the coarse mesh, the fine mesh carries it over (false: both run on to the objective-change test).
+    Both fine stages start with a short L-BFGS-B step, ``coarse_first_step`` (default 0.01) times
+    its own first step (minus the gradient in its variables): near the carried optimum the full
+    step left the FEM's equilibrium at 24,576 triangles, each such trial point a failed parameter
+    continuation (docs/benchmarks.md, "After: a short first step from the coarse level"); 1: the
+    full step.
 
     Hybrid materialisation (membrane + cables, :mod:`compas_pneuform.materialise.hybrid`):
     ``edge_cables`` (true: every free boundary edge is a cable) and ``crease_cables`` (true: every
@@ -210,6 +215,7 @@ class MaterialiseSettings(Settings):
     coarse_to_fine: bool = True
     coarse_faces: int = 300
     coarse_finish: bool = True
+    coarse_first_step: float = 0.01
 
     def validate(self):
         if not self.target_ratio > 0:
@@ -256,6 +262,9 @@ class MaterialiseSettings(Settings):
         if not 0 <= self.change_tol < 1:
             raise SceneError("settings.materialise.change_tol: expected a fraction in [0, 1), got {!r}".format(
                 self.change_tol))
+        if not 0 < self.coarse_first_step <= 1:
+            raise SceneError("settings.materialise.coarse_first_step: expected a fraction in (0, 1], got {!r}".format(
+                self.coarse_first_step))
         if not 0 <= self.rung_tol < 1:
             raise SceneError("settings.materialise.rung_tol: expected a fraction in [0, 1), got {!r}".format(
                 self.rung_tol))
