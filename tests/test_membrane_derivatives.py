@@ -150,22 +150,28 @@ def test_pullback_is_lam_times_the_residual_sensitivities(wrinkling, pressure_mo
 
 
 @pytest.mark.parametrize("wrinkling", [False, True])
-def test_adjoint_after_warm_started_solves_is_the_exact_solve(wrinkling):
-    # the adjoint refines from the factor of the solver's last Newton step (a nearby state) or
-    # factorises the converged tangent (a solve that needed no step): both against a dense solve
+@pytest.mark.parametrize("area_load", [0.0, 60.0])
+def test_adjoint_after_warm_started_solves_is_the_exact_solve(wrinkling, area_load):
+    # the adjoint refines from the factor of the solver's last Newton step (a nearby state; with a
+    # load per current area the tangent is not symmetric, and GMRES on it is preconditioned by that
+    # step's factor of the symmetric part) or factorises the converged tangent (a solve that needed
+    # no step): each against a dense solve
     V, T, rim = disc(1.0, 4)
     model = MembraneModel(rest_vertices=V, triangles=T, fixed=rim, E=E, nu=NU, wrinkling=wrinkling)
     t = 1e-3 * (1 + 0.3 * np.cos(np.arange(len(T))))
-    res = model.solve(thickness=t, pressure=200.0, tol=1e-12)
+    loads = dict(pressure=200.0, area_load=area_load)
+    res = model.solve(thickness=t, pressure=200.0, tol=1e-12)  # a taut start (module docstring of fem.membrane)
+    res = model.solve(thickness=t, tol=1e-12, x0=res.vertices, **loads)
     rng = np.random.default_rng(2)
     free = ~model.fixed_mask.ravel()
     for step, scale in enumerate((1.02, 1.0, 1.0)):  # a warm-started change, then no change at all
         t = t * scale
-        res = model.solve(thickness=t, pressure=200.0, tol=1e-12, x0=res.vertices)
+        res = model.solve(thickness=t, tol=1e-12, x0=res.vertices, **loads)
         assert res.converged and (res.info["factorizations"] > 0) == (step == 0)
         rhs = rng.standard_normal(res.vertices.shape)
         lam = model.adjoint(rhs).ravel()
-        K = model.hessian(res.vertices, thickness=t, pressure=200.0).toarray()[free][:, free]
+        K = model.hessian(res.vertices, thickness=t, **loads).toarray()[free][:, free]
+        assert (np.abs(K - K.T).max() > 1e-6 * np.abs(K).max()) == (area_load > 0)
         exact = np.linalg.solve(K.T, rhs.ravel()[free])
         assert rel(lam[free], exact) < 1e-11
         assert np.all(lam[~free] == 0.0)

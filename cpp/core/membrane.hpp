@@ -45,6 +45,51 @@ inline Dual sqrt(Dual a) {
 inline double value(double a) { return a; }
 inline double value(Dual a) { return a.v; }
 
+// Forward-mode dual number with N directional derivatives (the gradient w.r.t. N seeds in one
+// pass); its operators are hidden friends, so doubles convert to it as they do to Dual.
+template <int N>
+struct Jet {
+  double v = 0.0, d[N] = {};
+  Jet() = default;
+  Jet(double v_) : v(v_) {}
+  static Jet seed(double v_, int i) {
+    Jet a(v_);
+    a.d[i] = 1.0;
+    return a;
+  }
+  friend Jet operator+(const Jet& a, const Jet& b) {
+    Jet r(a.v + b.v);
+    for (int i = 0; i < N; ++i) r.d[i] = a.d[i] + b.d[i];
+    return r;
+  }
+  friend Jet operator-(const Jet& a, const Jet& b) {
+    Jet r(a.v - b.v);
+    for (int i = 0; i < N; ++i) r.d[i] = a.d[i] - b.d[i];
+    return r;
+  }
+  friend Jet operator-(const Jet& a) {
+    Jet r(-a.v);
+    for (int i = 0; i < N; ++i) r.d[i] = -a.d[i];
+    return r;
+  }
+  friend Jet operator*(const Jet& a, const Jet& b) {
+    Jet r(a.v * b.v);
+    for (int i = 0; i < N; ++i) r.d[i] = a.d[i] * b.v + a.v * b.d[i];
+    return r;
+  }
+  friend Jet operator/(const Jet& a, const Jet& b) {
+    Jet r(a.v / b.v);
+    for (int i = 0; i < N; ++i) r.d[i] = (a.d[i] - r.v * b.d[i]) / b.v;
+    return r;
+  }
+  friend Jet sqrt(const Jet& a) {
+    Jet r(std::sqrt(a.v));
+    for (int i = 0; i < N; ++i) r.d[i] = a.d[i] / (2.0 * r.v);
+    return r;
+  }
+  friend double value(const Jet& a) { return a.v; }
+};
+
 // Rest metric of one triangle: Gram matrix of the rest edges, its inverse and the rest area.
 template <class T>
 struct RestMetric {

@@ -571,53 +571,47 @@ double Model::taut_penalty(const Eigen::VectorXd& x, double s0, double delta, Ei
   Eigen::VectorXd dN = Eigen::VectorXd::Zero(3 * nv_), dD = Eigen::VectorXd::Zero(3 * nv_);
   const double inv_e2 = 1.0 / (E_ * E_);
   double N = 0.0, D = 0.0;
-  double xe[3][3];
-  Dual X[3][3], xd[3][3];
-  auto metric_of = [](const Dual x[3][3], Dual& g11, Dual& g12, Dual& g22) {
-    Dual e1[3], e2[3];
+  // a face enters only through its rest and current metrics (G11, G12, G22; g11, g12, g22): one
+  // pass of a 6-seed dual gives A_e and S2_e with their derivatives by those six, chained to the
+  // vertices by dG11/dE1 = 2 E1, dG12/dE1 = E2, dG12/dE2 = E1, dG22/dE2 = 2 E2 (E = rest edges;
+  // the same for g and the current edges)
+  using J6 = Jet<6>;
+  // adds a . d(G11, G12, G22)/d(vertices) of face e with edges e1, e2 to out
+  auto chain = [&](int e, const double a[3], const double e1[3], const double e2[3], Eigen::VectorXd& out) {
     for (int k = 0; k < 3; ++k) {
-      e1[k] = x[1][k] - x[0][k];
-      e2[k] = x[2][k] - x[0][k];
+      const double g1 = 2.0 * a[0] * e1[k] + a[1] * e2[k], g2 = a[1] * e1[k] + 2.0 * a[2] * e2[k];
+      out[3 * tri_(e, 1) + k] += g1;
+      out[3 * tri_(e, 2) + k] += g2;
+      out[3 * tri_(e, 0) + k] -= g1 + g2;
     }
-    g11 = e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2];
-    g12 = e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2];
-    g22 = e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2];
   };
+  double xe[3][3], E1[3], E2[3], e1[3], e2[3];
   for (int e = 0; e < nf_; ++e) {
     gather(e, x.data(), xe);
-    for (int a = 0; a < 3; ++a)
-      for (int k = 0; k < 3; ++k) xd[a][k] = Dual(xe[a][k]);
-    Dual g11, g12, g22;
-    metric_of(xd, g11, g12, g22);
+    for (int k = 0; k < 3; ++k) {
+      e1[k] = xe[1][k] - xe[0][k];
+      e2[k] = xe[2][k] - xe[0][k];
+      E1[k] = xrest_(tri_(e, 1), k) - xrest_(tri_(e, 0), k);
+      E2[k] = xrest_(tri_(e, 2), k) - xrest_(tri_(e, 0), k);
+    }
     const RestMetric<double>& m0 = metric_[e];
-    const RestMetric<Dual> md{m0.G11, m0.G12, m0.G22, m0.a11, m0.a12, m0.a22, m0.A0};
-    const double S2 = svk_minor_stress(md, g11, g12, g22, c_, nu_, delta).v;
-    const double short_ = s0 - S2;  // shortfall of the minor stress below the pretension (Pa)
+    const RestMetric<J6> m = gram_metric<J6>(J6::seed(m0.G11, 0), J6::seed(m0.G12, 1), J6::seed(m0.G22, 2));
+    const J6 g11 = J6::seed(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2], 3);
+    const J6 g12 = J6::seed(e1[0] * e2[0] + e1[1] * e2[1] + e1[2] * e2[2], 4);
+    const J6 g22 = J6::seed(e2[0] * e2[0] + e2[1] * e2[1] + e2[2] * e2[2], 5);
+    const J6 S2 = svk_minor_stress(m, g11, g12, g22, c_, nu_, delta);
+    const double short_ = s0 - S2.v;  // shortfall of the minor stress below the pretension (Pa)
     const bool active = short_ > 0.0;
     const double phi = active ? short_ * short_ * inv_e2 : 0.0;
     N += m0.A0 * phi;
     D += m0.A0;
-    // rest positions: A_e and (active) S2 through the rest metric
-    for (int c = 0; c < 9; ++c) {
-      for (int a = 0; a < 3; ++a)
-        for (int k = 0; k < 3; ++k) X[a][k] = Dual(xrest_(tri_(e, a), k), (3 * a + k == c) ? 1.0 : 0.0);
-      RestMetric<Dual> m = rest_metric<Dual>(X);
-      const int col = 3 * tri_(e, c / 3) + c % 3;
-      dD[col] += m.A0.d;
-      if (!active) continue;
-      const double dS2 = svk_minor_stress(m, g11, g12, g22, c_, nu_, delta).d;
-      dN[col] += m.A0.d * phi + m0.A0 * (-2.0 * short_ * inv_e2 * dS2);
-    }
+    chain(e, m.A0.d, E1, E2, dD);
     if (!active) continue;
-    // current positions: S2 through the current metric
-    for (int c = 0; c < 9; ++c) {
-      for (int a = 0; a < 3; ++a)
-        for (int k = 0; k < 3; ++k) xd[a][k] = Dual(xe[a][k], (3 * a + k == c) ? 1.0 : 0.0);
-      Dual h11, h12, h22;
-      metric_of(xd, h11, h12, h22);
-      const double dS2 = svk_minor_stress(md, h11, h12, h22, c_, nu_, delta).d;
-      gx[3 * tri_(e, c / 3) + c % 3] += m0.A0 * (-2.0 * short_ * inv_e2 * dS2);
-    }
+    const double w = m0.A0 * (-2.0 * short_ * inv_e2);  // d(A_e phi_e) / dS2 at fixed A_e
+    const double aN[3] = {m.A0.d[0] * phi + w * S2.d[0], m.A0.d[1] * phi + w * S2.d[1], m.A0.d[2] * phi + w * S2.d[2]};
+    chain(e, aN, E1, E2, dN);
+    const double ax[3] = {w * S2.d[3], w * S2.d[4], w * S2.d[5]};
+    chain(e, ax, e1, e2, gx);
   }
   if (!(D > 0.0)) {
     grest = Eigen::VectorXd::Zero(3 * nv_);

@@ -532,6 +532,17 @@ Eigen::VectorXd Model::adjoint(const Eigen::VectorXd& rhs) {
     kstate_ = kvals_;
     y = solve_free(b, true);
     done = y.allFinite() && refine(b, y, 8, true) <= kAdjointStale;
+  } else if (!state_factored_ && tangent_at_state_ && factored_in_solve_ && nonsym_ && precond_) {
+    // Non-symmetric tangent: GMRES on the exact tangent at the converged state, preconditioned by
+    // the Cholesky factor of the symmetric part from the solver's last Newton step (a nearby state,
+    // with the regularisation of the wrinkled faces): no factorisation and no refinement. Where the
+    // exact tangent is singular (free wrinkles) GMRES does not converge, and the regularised
+    // adjoint below is used.
+    kstate_ = kvals_;
+    std::copy(kvals_.begin(), kvals_.end(), K_.valuePtr());
+    bool converged = false;
+    y = gmres(b, true, converged);
+    done = converged && y.allFinite();
   }
   if (!done) {
     if (!state_factored_) {
