@@ -104,7 +104,8 @@ class Model {
   // plain SVK law (svk_minor_stress, smoothed by delta) whatever the wrinkling flag: the area mean
   // of the squared shortfall of the minor stress below the pretension s0 (Pa), relative to E.
   // Returns Phi and its exact partial derivatives w.r.t. the current positions (gx, 3n) and the rest
-  // positions (grest, 3n) by forward-mode duals. Phi does not depend on the thickness or the
+  // positions (grest, 3n), by one pass of a 6-seed forward-mode dual per face through its rest and
+  // current metrics, chained to the vertices. Phi does not depend on the thickness or the
   // pressure directly (the stress of a face is independent of its thickness; the pressure acts
   // only through x): those partials are zero.
   double taut_penalty(const Eigen::VectorXd& x, double s0, double delta, Eigen::VectorXd& gx,
